@@ -1,0 +1,26 @@
+"""``coordinator``: run the coordinator, or a subcommand (set, get, arm, status)."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: Subcommands dispatched by their first argument; anything else runs the coordinator.
+SUBCOMMANDS = {
+    "set": "coordinator.client_cli",
+    "get": "coordinator.client_cli",
+    "arm": "coordinator.client_cli",
+    "disarm": "coordinator.client_cli",
+    "status": "coordinator.status_cli",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in SUBCOMMANDS:
+        return int(importlib.import_module(SUBCOMMANDS[argv[0]]).main(argv))
+    return int(importlib.import_module("coordinator.run_cli").main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,5 @@
+import sys
+
+from tilenode.cli import main
+
+sys.exit(main())

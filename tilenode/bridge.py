@@ -1,0 +1,81 @@
+"""The one bridge from Zenoh's threads into an asyncio event loop.
+
+Zenoh runs callbacks on its own threads. :class:`Inbox` hands each sample to
+the loop with ``loop.call_soon_threadsafe`` and never blocks the Zenoh
+thread; the loop side reads with :meth:`Inbox.get` (with a timeout) or
+drains with :meth:`Inbox.drain`. When the loop is closed, late samples are
+dropped silently.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import collections
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True)
+class Message:
+    """One received sample: key, payload bytes, receive time (loop clock, s) and kind."""
+
+    key: str
+    payload: bytes
+    received: float
+    kind: str = "put"
+    timestamp: Any = None
+
+
+class Inbox:
+    """A bounded queue of :class:`Message` fed from Zenoh callbacks.
+
+    ``maxlen`` bounds memory: when full, the oldest message is dropped and
+    :attr:`dropped` counts it.
+    """
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, maxlen: int = 4096) -> None:
+        self._loop = loop
+        self._queue: collections.deque[Message] = collections.deque()
+        self._maxlen = maxlen
+        self._event = asyncio.Event()
+        self.dropped = 0
+
+    def callback(self, sample: Any) -> None:
+        """Zenoh callback (runs on a Zenoh thread)."""
+        try:
+            kind = "delete" if str(sample.kind).endswith("DELETE") else "put"
+            msg = (str(sample.key_expr), sample.payload.to_bytes(), kind, sample.timestamp)
+            self._loop.call_soon_threadsafe(self._put, msg)
+        except RuntimeError:  # loop closed: the process is shutting down
+            pass
+
+    def _put(self, msg: tuple[str, bytes, str, Any]) -> None:
+        if len(self._queue) >= self._maxlen:
+            self._queue.popleft()
+            self.dropped += 1
+        self._queue.append(Message(msg[0], msg[1], self._loop.time(), msg[2], msg[3]))
+        self._event.set()
+
+    def drain(self) -> list[Message]:
+        """All queued messages, oldest first (non-blocking)."""
+        out = list(self._queue)
+        self._queue.clear()
+        self._event.clear()
+        return out
+
+    async def get(self, timeout: float) -> Message | None:
+        """Next message, or None after ``timeout`` s."""
+        if not self._queue:
+            self._event.clear()
+            try:
+                async with asyncio.timeout(timeout):
+                    await self._event.wait()
+            except TimeoutError:
+                return None
+        msg = self._queue.popleft()
+        if not self._queue:
+            self._event.clear()
+        return msg
+
+    def __len__(self) -> int:
+        return len(self._queue)

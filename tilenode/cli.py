@@ -1,0 +1,22 @@
+"""``tilenode``: run one tile agent, or ``tilenode emulate`` a tile's firmware on a pty."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+#: Subcommands dispatched by their first argument; anything else runs an agent.
+SUBCOMMANDS = {
+    "emulate": "tilenode.emulate_cli",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in SUBCOMMANDS:
+        return int(importlib.import_module(SUBCOMMANDS[argv[0]]).main(argv[1:]))
+    return int(importlib.import_module("tilenode.agent_cli").main(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""Zenoh session configuration from command-line flags, shared by every command.
+
+Multicast scouting is off by default: sessions find each other only through
+explicit ``--connect``/``--listen`` endpoints (deterministic, works across
+hosts without multicast).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass, field
+
+from tilenode.errors import ParamError
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+@dataclass(frozen=True)
+class ZenohOptions:
+    """Where and how to open a Zenoh session."""
+
+    mode: str = "client"
+    connect: tuple[str, ...] = (DEFAULT_ENDPOINT,)
+    listen: tuple[str, ...] = ()
+    config_file: str | None = None
+    prefix: str = "dms"
+    lease_ms: int | None = None
+    extra: dict[str, object] = field(default_factory=dict)
+
+    def to_config(self):  # -> zenoh.Config
+        import zenoh
+
+        if self.mode not in ("client", "peer", "router"):
+            raise ParamError("mode", self.mode, "client, peer or router")
+        conf = zenoh.Config.from_file(self.config_file) if self.config_file else zenoh.Config()
+        conf.insert_json5("mode", json.dumps(self.mode))
+        if self.connect:
+            conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.listen:
+            conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        if not self.config_file:
+            conf.insert_json5("scouting/multicast/enabled", "false")
+        if self.lease_ms:
+            conf.insert_json5("transport/link/tx/lease", str(int(self.lease_ms)))
+        for key, value in self.extra.items():
+            conf.insert_json5(key, json.dumps(value))
+        return conf
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, default_mode: str = "client",
+                   default_connect: str | None = DEFAULT_ENDPOINT) -> None:
+    """Add ``--connect --listen --mode --zenoh-config --prefix`` to a parser."""
+    g = parser.add_argument_group("zenoh")
+    g.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help=f"endpoint to connect to (repeatable; default {default_connect})")
+    g.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="endpoint to listen on (repeatable)")
+    g.add_argument("--mode", choices=("client", "peer", "router"), default=default_mode)
+    g.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config file")
+    g.add_argument("--prefix", default="dms", help="key prefix (default dms)")
+    parser.set_defaults(_default_connect=default_connect)
+
+
+def options_from_args(args: argparse.Namespace) -> ZenohOptions:
+    """Build :class:`ZenohOptions` from parsed ``add_zenoh_args`` flags."""
+    connect = args.connect if args.connect is not None else (
+        [args._default_connect] if args._default_connect and not args.listen else []
+    )
+    if not all(isinstance(p, str) and p for p in [args.prefix]) or "*" in args.prefix:
+        raise ParamError("prefix", args.prefix, "a key prefix without wildcards")
+    return ZenohOptions(
+        mode=args.mode, connect=tuple(connect), listen=tuple(args.listen or ()),
+        config_file=args.zenoh_config, prefix=args.prefix.strip("/"),
+    )
