@@ -188,7 +188,7 @@ def _lmin_pass(
 ) -> tuple[Array, Array, NDArray[np.bool_]]:
     """One coarse sampling of n points per period plus local refinement of the maximum."""
     t = np.linspace(0.0, period, n, endpoint=False)
-    tt = np.broadcast_to(t, shape + (len(links), n))
+    tt = np.broadcast_to(t, (*shape, len(links), n))
     a, ok = _alpha_at(bp, links, tt, geometry)
     reach = np.all(ok, axis=-1)
     idx = np.argmax(a, axis=-1)

@@ -40,3 +40,58 @@ def angle(text: str) -> float:
     num = float(m.group(1)) if m.group(1) not in ("", "-") else (-1.0 if m.group(1) == "-" else 1.0)
     den = float(m.group(2)) if m.group(2) else 1.0
     return num * math.pi / den
+
+
+def add_array_args(parser: argparse.ArgumentParser) -> None:
+    """Geometry flags shared by ``tilenode`` and ``coordinator``."""
+    g = parser.add_argument_group("array geometry (mm)")
+    g.add_argument("--spacing", type=float, default=None, help="tile spacing D (default 240)")
+    g.add_argument("--material", type=float, default=None, help="material length L (default 100)")
+    g.add_argument("--tolerance", type=float, default=None, help="allowed α excess over L (mm)")
+    g.add_argument("--grid", default=None, help="ROWSxCOLS of the array, e.g. 2x5")
+    g.add_argument("--array", default=None, metavar="FILE.toml", help="per-link geometry file")
+
+
+def array_from_args(args: argparse.Namespace):  # -> ArraySpec
+    """Build the frozen ArraySpec from ``add_array_args`` flags."""
+    from tilenode import arrayspec
+
+    if args.array:
+        if args.spacing is not None or args.material is not None:
+            raise CliError("--array cannot be combined with --spacing/--material")
+        spec = arrayspec.load(args.array)
+        if args.grid:
+            import dataclasses
+
+            spec = dataclasses.replace(spec, tiles={**arrayspec.grid_tiles(
+                *arrayspec.parse_grid(args.grid)), **spec.tiles})
+        return spec
+    return arrayspec.uniform(
+        240.0 if args.spacing is None else args.spacing,
+        100.0 if args.material is None else args.material,
+        args.grid, 0.0 if args.tolerance is None else args.tolerance)
+
+
+def setup_logging(level: str = "INFO") -> None:
+    import logging
+
+    logging.basicConfig(level=getattr(logging, level.upper(), logging.INFO),
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    # Zenoh callback exceptions are only visible through this logger
+    logging.getLogger("zenoh.handlers").setLevel(logging.WARNING)
+
+
+def run_async(main_coro_factory, stop_signals: bool = True) -> int:
+    """Run ``main_coro_factory(stop_event)`` with SIGINT/SIGTERM setting the event."""
+    import asyncio
+    import signal
+
+    async def runner() -> int:
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        if stop_signals:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                loop.add_signal_handler(sig, stop.set)
+        return int(await main_coro_factory(stop) or 0)
+
+    return asyncio.run(runner())

@@ -12,6 +12,7 @@ key                             what
 ``dms/tile/<id>/alive``         liveliness token of a tile
 ``dms/coordinator/alive``       liveliness token of the coordinator
 ``dms/link/<i>/<j>/<D>``        tile (i, j)'s port D ∈ {N, E, S, W}: what it tells that neighbour
+``dms/link/<i>/<j>/alive``      liveliness token of the tile at (i, j), watched by its neighbours
 ``dms/arm``                     anyone → all: ``{"arm": true|false}`` (re-arm after hold/fault)
 ==============================  =========================================================
 
@@ -79,6 +80,10 @@ class Keys:
     def link(self, index: tuple[int, int], direction: str) -> str:
         """Port ``direction`` of tile ``index``: what that tile says to its neighbour there."""
         return f"{self.prefix}/link/{index[0]}/{index[1]}/{direction}"
+
+    def link_alive(self, index: tuple[int, int]) -> str:
+        """Liveliness token of the tile at grid index ``index`` (neighbours watch it)."""
+        return f"{self.prefix}/link/{index[0]}/{index[1]}/alive"
 
     def facing(self, index: tuple[int, int], direction: str) -> str:
         """The neighbour's port that faces this tile's port ``direction``."""

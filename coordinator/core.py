@@ -1,0 +1,132 @@
+"""The coordinator's pure core: validate a pattern update and version it.
+
+No I/O, no clocks: the service passes the array time in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from tilenode import analysis
+from tilenode.arrayspec import ArraySpec
+from tilenode.errors import InfeasibleError, ParamError
+from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.patterns import (
+    PAPER_PHI_CAP,
+    PLANNED,
+    PRESETS,
+    TWO_PI,
+    Pattern,
+    SinePattern,
+    StatesPattern,
+    Versioned,
+    merge,
+)
+
+
+class PatternBook:
+    """The active pattern and the rules for changing it.
+
+    ``lead`` (s) is how far ahead of the current array time a change applies,
+    long enough for every tile to receive it.
+    """
+
+    def __init__(self, array: ArraySpec, geometry: TileGeometry = DEFAULT_GEOMETRY,
+                 lead: float = 0.06, rows_hint: int = 3) -> None:
+        self.array = array
+        self.geometry = geometry
+        self.lead = lead
+        self.rows_hint = rows_hint
+        self.active: Versioned | None = None
+        self._planned: dict[tuple[str, float], float] = {}
+
+    def links(self, delta: float) -> list[analysis.Link]:
+        """Links to validate: the array's, or a row of ``rows_hint`` tiles along Δ."""
+        links = self.array.links(delta) if self.array.tiles else []
+        if not links:
+            links = analysis.chain_links(self.array.spacing, self.rows_hint, delta,
+                                         self.array.material)
+        return links
+
+    def planned_phi(self, preset: str, delta: float = 0.0) -> float:
+        """φ_max (rad) the planner allows for preset A/B on this array (cached)."""
+        key = (preset, delta)
+        if key not in self._planned:
+            base = merge(None, {"preset": preset, "delta": delta})
+            res = analysis.plan(base, self.links(delta), "phi_max", 0.0, PAPER_PHI_CAP,
+                                self.geometry, self.array.tolerance)
+            self._planned[key] = res.value
+        return self._planned[key]
+
+    def propose(self, update: Any, now: float) -> Versioned:
+        """Validate ``update`` against the active pattern; return the next version.
+
+        Raises :class:`ParamError` (or :class:`InfeasibleError`) and leaves the
+        active pattern unchanged.
+        """
+        current = self.active.pattern if self.active else None
+        planned = None
+        if isinstance(update, dict) and isinstance(update.get("preset"), str) and \
+                PRESETS.get(update["preset"], {}).get("phi_max") == PLANNED and \
+                "phi_max" not in update:
+            delta = update.get("delta", 0.0)
+            if isinstance(delta, (int, float)) and math.isfinite(delta):
+                planned = self.planned_phi(update["preset"], float(delta))
+        pattern = merge(current, update, planned_phi=planned)
+        self.check_feasible(pattern)
+        apply_at = now + self.lead
+        if self.active is not None and isinstance(update, dict):
+            pattern = _phase_continuous(self.active.pattern, pattern, apply_at, update)
+        version = (self.active.version if self.active else 0) + 1
+        return Versioned(version, apply_at, pattern)
+
+    def commit(self, v: Versioned) -> None:
+        self.active = v
+
+    def check_feasible(self, pattern: Pattern) -> None:
+        """Raise InfeasibleError unless every pose is reachable and L_min ≤ L on every link."""
+        links = self.links(float(pattern.delta))
+        ok, res = analysis.feasible(pattern, links, self.geometry, self.array.tolerance)
+        if bool(ok):
+            return
+        excess = [float(lm - ln.material) for lm, ln in zip(res.lmin, links, strict=True)]
+        worst = max(range(len(links)), key=lambda i: excess[i])
+        field = "phi_max" if isinstance(pattern, SinePattern) else "phi_f"
+        best = self._best(pattern, links, field)
+        if not bool(res.reachable.all()):
+            raise InfeasibleError(field, getattr(pattern, field), "every pose reachable",
+                                  "the cycle leaves the tile workspace", link="", best=best)
+        ln = links[worst]
+        raise InfeasibleError(
+            field, getattr(pattern, field),
+            f"L_min <= L on every link (largest feasible {field} = "
+            f"{'none' if best is None else f'{best:.4f}'} rad)",
+            f"link {ln.name} needs L >= {res.lmin[worst]:.1f} mm, has {ln.material:g} mm",
+            link=ln.name, lmin=float(res.lmin[worst]), material=ln.material, best=best,
+        )
+
+    def _best(self, pattern: Pattern, links: list[analysis.Link], field: str) -> float | None:
+        try:
+            return analysis.plan(pattern, links, field, 0.0, float(getattr(pattern, field)),
+                                 self.geometry, self.array.tolerance).value
+        except ParamError:
+            return None
+
+
+def _phase_continuous(old: Pattern, new: Pattern, at: float, update: dict[str, Any]) -> Pattern:
+    """Choose ph_s/ph_h so a frequency change keeps the oscillation phase at ``at``."""
+    if not (isinstance(old, SinePattern) and isinstance(new, SinePattern)):
+        return new
+    changes = {}
+    if "ph_s" not in update and new.f_s != old.f_s:
+        phase = TWO_PI * old.f_s * at + old.ph_s
+        changes["ph_s"] = math.remainder(phase - TWO_PI * new.f_s * at, TWO_PI)
+    if "ph_h" not in update and new.f_h != old.f_h:
+        phase = TWO_PI * old.f_h * at + old.ph_h
+        changes["ph_h"] = math.remainder(phase - TWO_PI * new.f_h * at, TWO_PI)
+    return dataclasses.replace(new, **changes) if changes else new
+
+
+__all__ = ["PatternBook", "StatesPattern"]

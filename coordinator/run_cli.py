@@ -1,0 +1,53 @@
+"""``coordinator [--listen tcp/127.0.0.1:7447] [--pattern A] [geometry flags]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from tilenode.cli_util import add_array_args, array_from_args, run_async, run_cli, setup_logging
+from tilenode.zconfig import add_zenoh_args, options_from_args
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="coordinator",
+        description="Broadcast the array clock and pattern; validate changes. "
+                    "Subcommands: set, get, arm, disarm, status.")
+    p.add_argument("--pattern", default="A", help="initial preset (A, B, S100_240, ...)")
+    p.add_argument("--clock-rate", type=float, default=20.0, help="clock messages per s")
+    p.add_argument("--lead", type=float, default=0.06,
+                   help="s between accepting a change and applying it (apply_at)")
+    p.add_argument("--log-level", default="INFO")
+    add_array_args(p)
+    add_zenoh_args(p, default_mode="router", default_connect=None)
+    p.set_defaults(func=_run)
+    return p
+
+
+def _run(args: argparse.Namespace) -> int:
+    from coordinator.core import PatternBook
+    from coordinator.service import Coordinator, CoordinatorConfig
+    from tilenode.cli_util import CliError
+
+    setup_logging(args.log_level)
+    if not 1.0 <= args.clock_rate <= 200.0:
+        raise CliError(f"--clock-rate={args.clock_rate} is not allowed: 1..200 Hz")
+    if not 0.005 <= args.lead <= 5.0:
+        raise CliError(f"--lead={args.lead} is not allowed: 0.005..5 s")
+    opts = options_from_args(args)
+    if opts.mode == "router" and not opts.listen:
+        import dataclasses
+
+        opts = dataclasses.replace(opts, listen=("tcp/127.0.0.1:7447",))
+    book = PatternBook(array_from_args(args), lead=args.lead)
+    coord = Coordinator(CoordinatorConfig(zenoh=opts, clock_hz=args.clock_rate,
+                                          initial={"preset": args.pattern}), book)
+    # validate the initial pattern before opening anything
+    book.commit(book.propose({"preset": args.pattern}, 0.0))
+    book.active = None
+    return run_async(coord.run)
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_cli(build_parser(), sys.argv[1:] if argv is None else argv)

@@ -1,0 +1,167 @@
+"""The coordinator process: clock broadcast, pattern versions, validation, tile roster.
+
+By default it opens a router-mode Zenoh session itself (no separate router
+binary needed); tile agents connect to it as clients.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import random
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from coordinator.core import PatternBook
+from tilenode import codec
+from tilenode.bridge import Inbox
+from tilenode.errors import ParamError
+from tilenode.keys import Keys
+from tilenode.zconfig import ZenohOptions
+from tilenode.zsession import close_session, open_session
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class CoordinatorConfig:
+    """Clock rate (Hz), pattern lead (s) and the Zenoh session to open."""
+
+    zenoh: ZenohOptions = field(default_factory=lambda: ZenohOptions(
+        mode="router", connect=(), listen=("tcp/127.0.0.1:7447",)))
+    clock_hz: float = 20.0
+    initial: dict[str, Any] = field(default_factory=lambda: {"preset": "A"})
+
+
+class Coordinator:
+    """Runs the clock and the pattern book over Zenoh."""
+
+    def __init__(self, config: CoordinatorConfig, book: PatternBook,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.config = config
+        self.book = book
+        self.clock = clock
+        self.keys = Keys(config.zenoh.prefix)
+        self.epoch = random.getrandbits(31)
+        self._t0 = clock()
+        self.tiles_up: set[str] = set()
+        self._seq = 0
+
+    def array_time(self) -> float:
+        """Array time (s): seconds since this coordinator started."""
+        return self.clock() - self._t0
+
+    async def run(self, stop: asyncio.Event) -> int:
+        v = self.book.propose(self.config.initial, self.array_time())
+        self.book.commit(v)
+        log.info("pattern v%d: %s", v.version, v.to_dict())
+        session = await open_session(self.config.zenoh, stop)
+        if session is None:
+            return 0
+        inbox = Inbox(asyncio.get_running_loop())
+        try:
+            self._declare(session, inbox)
+            self._put_pattern()
+            async with asyncio.TaskGroup() as tg:
+                tg.create_task(self._clock_task(stop), name="clock")
+                tg.create_task(self._inbox_task(stop, inbox), name="inbox")
+        finally:
+            for obj in getattr(self, "_decl", []):
+                try:
+                    obj.undeclare()
+                except Exception as e:
+                    log.debug("undeclare: %s", e)
+            await close_session(session)
+        return 0
+
+    def _declare(self, session: Any, inbox: Inbox) -> None:
+        import zenoh
+
+        k = self.keys
+        block = zenoh.CongestionControl.BLOCK
+        self._session = session
+        self._clock_pub = session.declare_publisher(
+            k.clock, congestion_control=zenoh.CongestionControl.DROP, express=True)
+        self._pattern_pub = session.declare_publisher(k.pattern, congestion_control=block)
+        self._error_pub = session.declare_publisher(k.pattern_error, congestion_control=block)
+        self._decl = [
+            self._clock_pub, self._pattern_pub, self._error_pub,
+            session.declare_subscriber(k.pattern_set, inbox.callback),
+            session.declare_queryable(k.pattern, self._on_query),
+            session.liveliness().declare_subscriber(f"{k.prefix}/tile/*/alive", inbox.callback,
+                                                    history=True),
+            session.liveliness().declare_token(k.coordinator_alive),
+        ]
+
+    def _on_query(self, query: Any) -> None:
+        # runs on a Zenoh thread; replying is non-blocking
+        if self.book.active is not None:
+            query.reply(self.keys.pattern, codec.encode(self.book.active.to_dict()))
+
+    async def _clock_task(self, stop: asyncio.Event) -> None:
+        period = 1.0 / self.config.clock_hz
+        nxt = self.clock()
+        while not stop.is_set():
+            self._seq += 1
+            self._clock_pub.put(codec.encode({
+                "t": self.array_time(), "seq": self._seq, "rate": self.config.clock_hz,
+                "epoch": self.epoch, "version": self.book.active.version if self.book.active
+                else 0,
+            }))
+            nxt += period
+            if nxt < self.clock():
+                nxt = self.clock() + period
+            try:
+                async with asyncio.timeout(max(0.0, nxt - self.clock())):
+                    await stop.wait()
+            except TimeoutError:
+                pass
+
+    async def _inbox_task(self, stop: asyncio.Event, inbox: Inbox) -> None:
+        while not stop.is_set():
+            msg = await inbox.get(timeout=0.1)
+            if msg is None:
+                continue
+            if msg.key.endswith("/alive"):
+                self._on_alive(msg.key, msg.kind)
+                continue
+            self.handle_set(msg.payload)
+
+    def handle_set(self, payload: bytes) -> bool:
+        """Validate and apply one ``pattern/set`` payload; publish the result. Never raises."""
+        try:
+            update = codec.decode_map(payload)
+            v = self.book.propose(update, self.array_time())
+        except ParamError as e:
+            err = e.to_dict()
+            err["version"] = self.book.active.version if self.book.active else 0
+            log.warning("rejected pattern update: %s", e)
+            self._error_pub.put(codec.encode(err))
+            return False
+        except Exception as e:  # a bug must not kill the coordinator: report it
+            log.exception("pattern update failed")
+            self._error_pub.put(codec.encode({
+                "field": "payload", "value": None, "allowed": "", "reason": repr(e),
+                "message": f"internal error: {e!r}",
+                "version": self.book.active.version if self.book.active else 0}))
+            return False
+        self.book.commit(v)
+        log.info("pattern v%d at t=%.3f: %s", v.version, v.apply_at, v.to_dict())
+        self._put_pattern()
+        return True
+
+    def _put_pattern(self) -> None:
+        if self.book.active is not None:
+            self._pattern_pub.put(codec.encode(self.book.active.to_dict()))
+
+    def _on_alive(self, key: str, kind: str) -> None:
+        tile = key.split("/")[-2]
+        if kind == "put":
+            if tile not in self.tiles_up:
+                log.info("tile %s up", tile)
+            self.tiles_up.add(tile)
+        else:
+            self.tiles_up.discard(tile)
+            log.warning("tile %s down", tile)

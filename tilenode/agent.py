@@ -1,0 +1,379 @@
+"""The tile agent: one tile's asyncio process edge around the pure :class:`Controller`.
+
+The agent knows only its own id, grid index and local links. Each tick
+(absolute deadlines, default 100 Hz) it drains the Zenoh inbox, updates the
+clock estimate, runs the controller, commands the backend and publishes its
+state and what it shares with each neighbour.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tilenode import codec
+from tilenode import kinematics as kin
+from tilenode.arrayspec import ArraySpec, Index, LinkSpec
+from tilenode.backends.base import Backend, LegState
+from tilenode.bridge import Inbox, Message
+from tilenode.clocksync import ClockConfig, ClockSync
+from tilenode.control import ACTIVE, FAULT, HOLD, ControlConfig, Controller, Neighbour
+from tilenode.errors import ParamError
+from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.keys import Keys
+from tilenode.patterns import Versioned, from_dict
+from tilenode.scheduler import Deadlines
+from tilenode.zconfig import ZenohOptions
+from tilenode.zsession import close_session, open_session
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Everything one agent needs, built once by the CLI (or a test)."""
+
+    tile_id: int
+    index: Index
+    array: ArraySpec
+    zenoh: ZenohOptions = field(default_factory=ZenohOptions)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    clock: ClockConfig = field(default_factory=ClockConfig)
+    geometry: TileGeometry = DEFAULT_GEOMETRY
+    auto_arm: bool = False
+    neighbour_timeout: float = 0.1  # s without a link message → neighbour lost
+    overrun_limit: int = 3  # consecutive overruns → hold
+    shutdown_ramp: float = 3.0  # s allowed for the ramp to rest on SIGTERM
+
+
+class Agent:
+    """One tile agent. ``clock`` is the monotonic clock (s), injectable for tests."""
+
+    def __init__(self, config: AgentConfig, backend: Backend,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.config = config
+        self.backend = backend
+        self.clock = clock
+        self.keys = Keys(config.zenoh.prefix)
+        self.links: dict[str, LinkSpec] = config.array.links_of(config.index)
+        self.expected = set(config.array.links_of(config.index, known_only=True)) if \
+            config.array.tiles else set()
+        self.controller = Controller(self.links, config.control, config.geometry, config.index)
+        self.sync = ClockSync(config.clock)
+        self.neighbours: dict[str, Neighbour] = {}
+        self._nb_alive: dict[str, bool] = {}
+        self.stats = {"ticks": 0, "overruns": 0, "bad_messages": 0}
+        self.lateness = 0.0
+        self._hb = 0
+        self._auto_armed = False
+        self._last_error = ""
+        self._session: Any = None
+        self._pubs: dict[str, Any] = {}
+
+    # ----- lifecycle ----------------------------------------------------
+    async def run(self, stop: asyncio.Event) -> int:
+        """Run until ``stop`` is set; then ramp to rest, withdraw and close. Returns 0."""
+        loop = asyncio.get_running_loop()
+        inbox = Inbox(loop)
+        await self.backend.open()
+        session = await open_session(self.config.zenoh, stop)
+        if session is None:
+            await self.backend.close()
+            return 0
+        self._session = session
+        try:
+            self._declare(session, inbox)
+            await self._loop(stop, inbox)
+            await self._shutdown(inbox)
+        finally:
+            self._undeclare()
+            await close_session(session)
+            await self.backend.close()
+        return 0
+
+    def _declare(self, session: Any, inbox: Inbox) -> None:
+        import zenoh
+
+        k, idx = self.keys, self.config.index
+        drop = zenoh.CongestionControl.DROP
+        self._subs = [session.declare_subscriber(key, inbox.callback) for key in (
+            k.clock, k.pattern, k.arm, k.tile_cmd(self.config.tile_id))]
+        for d in self.links:
+            self._subs.append(session.declare_subscriber(k.facing(idx, d), inbox.callback))
+            nb = self.links[d].neighbour
+            self._subs.append(session.liveliness().declare_subscriber(
+                k.link_alive(nb), inbox.callback, history=True))
+            self._pubs[d] = session.declare_publisher(k.link(idx, d), congestion_control=drop,
+                                                      express=True)
+        self._pubs["state"] = session.declare_publisher(
+            k.tile_state(self.config.tile_id), congestion_control=drop, express=True)
+        self._tokens = [session.liveliness().declare_token(k.tile_alive(self.config.tile_id)),
+                        session.liveliness().declare_token(k.link_alive(idx))]
+        session.get(k.pattern, lambda reply: inbox.callback(reply.ok) if reply.ok else None)
+
+    def _undeclare(self) -> None:
+        for obj in [*getattr(self, "_tokens", []), *getattr(self, "_subs", []),
+                    *self._pubs.values()]:
+            try:
+                obj.undeclare()
+            except Exception as e:  # already gone with a lost session
+                log.debug("undeclare: %s", e)
+        self._tokens, self._subs, self._pubs = [], [], {}
+
+    async def _loop(self, stop: asyncio.Event, inbox: Inbox) -> None:
+        dt = 1.0 / self.config.control.rate_hz
+        sched = Deadlines(dt, self.clock())
+        overruns = 0
+        while not stop.is_set():
+            deadline = sched.next_deadline(self.clock(), self.sync.offset)
+            self._deadline = deadline
+            wait = deadline - self.clock()
+            if wait > 0:
+                try:
+                    async with asyncio.timeout(wait):
+                        await stop.wait()
+                    break
+                except TimeoutError:
+                    pass
+            now = self.clock()
+            self.lateness = now - deadline
+            if sched.missed(now):
+                self.stats["overruns"] += 1
+                overruns += 1
+                if overruns >= self.config.overrun_limit:
+                    self.controller.enter_hold(f"{overruns} control-loop overruns in a row")
+            else:
+                overruns = 0
+            self.step(now, dt, inbox.drain())
+
+    async def _shutdown(self, inbox: Inbox) -> None:
+        """Ramp to the level rest pose (bounded time), then stop."""
+        c = self.controller
+        if c.mode not in (ACTIVE, HOLD) and c.theta_cmd is None:
+            self.backend.hold()
+            self._publish_final("stopped")
+            return
+        c.enter_hold("shutting down", rest=True)
+        dt = 1.0 / self.config.control.rate_hz
+        end = self.clock() + self.config.shutdown_ramp
+        while c.resting and self.clock() < end:
+            self.step(self.clock(), dt, inbox.drain())
+            await asyncio.sleep(dt)
+        self.backend.hold()
+        self._publish_final("stopped")
+
+    # ----- one tick -----------------------------------------------------
+    def step(self, now: float, dt: float, messages: list[Message]) -> None:
+        """Handle messages and run one control tick at local monotonic ``now``."""
+        for msg in messages:
+            self._handle(msg, now)
+        offset = self.sync.advance(now)
+        t = None if offset is None else now + offset
+        leg = self.backend.read()
+        self._check_health(now, leg)
+        if t is None:
+            self._publish(now, None, leg, None)
+            return
+        if self.config.auto_arm and not self._auto_armed and self._can_arm()[0]:
+            self._auto_armed = True
+            self.controller.mode = "inactive"
+            self.controller.arm(t, leg.theta)
+        res = self.controller.tick(t, dt, leg.theta, self._live_neighbours())
+        if res.theta is not None:
+            self.backend.command(res.theta)
+        else:
+            self.backend.hold()
+        self.stats["ticks"] += 1
+        self._share(t + dt, res.next_pose, now)
+        self._publish(now, t, leg, res)
+
+    def _live_neighbours(self) -> dict[str, Neighbour]:
+        return {d: nb for d, nb in self.neighbours.items() if d in self.links}
+
+    def _can_arm(self) -> tuple[bool, str]:
+        missing = [d for d in self.expected if not self._nb_alive.get(d)]
+        if missing:
+            return False, "waiting for neighbour " + ",".join(sorted(missing))
+        if self.controller.current is None:
+            return False, "no pattern yet"
+        return True, ""
+
+    def _check_health(self, now: float, leg: LegState) -> None:
+        c = self.controller
+        if not leg.connected:
+            if c.mode != FAULT:
+                c.enter_fault("backend: " + ",".join(leg.faults or ("disconnected",)))
+            return
+        if c.mode != ACTIVE:
+            return
+        if self.sync.stale(now):
+            c.enter_hold("coordinator clock lost", rest=True)
+            return
+        for d, nb in self.neighbours.items():
+            lost = not self._nb_alive.get(d, True) or now - nb.heard > \
+                self.config.neighbour_timeout
+            if lost:
+                nb.alive = False
+                c.enter_hold(f"neighbour {d} lost")
+                return
+        for d in self.expected:
+            if not self._nb_alive.get(d):
+                c.enter_hold(f"neighbour {d} lost")
+                return
+
+    # ----- messages -----------------------------------------------------
+    def _handle(self, msg: Message, now: float) -> None:
+        k = self.keys
+        try:
+            if msg.key.endswith("/alive"):
+                self._on_alive(msg)
+                return
+            data = codec.decode_map(msg.payload)
+            if msg.key == k.clock:
+                self._on_clock(data, msg.received)
+            elif msg.key == k.pattern:
+                self.controller.offer_pattern(_versioned(data))
+            elif msg.key in (k.arm, k.tile_cmd(self.config.tile_id)):
+                self._on_command(data, now)
+            else:
+                self._on_link(msg.key, data, msg.received)
+        except (ParamError, KeyError, TypeError, ValueError) as e:
+            self.stats["bad_messages"] += 1
+            self._last_error = f"{msg.key}: {e}"
+
+    def _on_clock(self, data: dict[str, Any], received: float) -> None:
+        t = data.get("t")
+        if not codec.finite(t):
+            raise ParamError("t", t, "finite array time in s")
+        # received is on the loop clock; translate to our clock for tests with fake clocks
+        if not self.sync.observe(float(t), received - _loop_time() + self.clock(),
+                                 data.get("epoch") if isinstance(data.get("epoch"), int) else
+                                 None) and self.controller.mode == ACTIVE:
+            self.controller.enter_hold("array time jumped")
+
+    def _on_command(self, data: dict[str, Any], now: float) -> None:
+        op = data.get("op", "arm" if data.get("arm") is True else
+                      "disarm" if data.get("arm") is False else None)
+        if op == "arm":
+            ok, why = self._can_arm()
+            t = self.sync.array_time(now)
+            if not ok or t is None:
+                self._last_error = f"arm refused: {why or 'no clock yet'}"
+                return
+            self.controller.arm(t, self.backend.read().theta)
+        elif op == "disarm":
+            self.controller.disarm()
+        elif op == "hold":
+            self.controller.enter_hold(str(data.get("reason", "hold requested")))
+        elif op == "forward":
+            self._forward(data)
+        else:
+            raise ParamError("op", op, "arm, disarm, hold or forward")
+
+    def _forward(self, data: dict[str, Any]) -> None:
+        """Pass a command along a direction: ``{"op": "forward", "dir": "E", "hops": n,
+        "cmd": {...}}`` — delivered at each tile on the way while hops > 0."""
+        d = data.get("dir")
+        hops = data.get("hops", 1)
+        inner = data.get("cmd")
+        if d not in self.links or not isinstance(hops, int) or not isinstance(inner, dict):
+            raise ParamError("forward", data, "dir in the tile's links, int hops, cmd map")
+        if hops > 1:
+            self._pubs[d].put(codec.encode({"fwd": {**data, "hops": hops - 1}}))
+
+    def _on_link(self, key: str, data: dict[str, Any], received: float) -> None:
+        d = next((d for d in self.links if key == self.keys.facing(self.config.index, d)), None)
+        if d is None:
+            return
+        pose = _pose(data.get("meas"))
+        nxt = _pose(data.get("next", data.get("meas")))
+        now = received - _loop_time() + self.clock()
+        self.neighbours[d] = Neighbour(nxt, pose, str(data.get("mode", "")), now)
+        self._nb_alive.setdefault(d, True)
+        fwd = data.get("fwd")
+        if isinstance(fwd, dict) and isinstance(fwd.get("cmd"), dict):
+            self._on_command(fwd["cmd"], now)
+            if fwd.get("hops", 0) > 0 and d in self.links:
+                out = {"E": "W", "W": "E", "N": "S", "S": "N"}[d]
+                if out in self._pubs:
+                    self._forward({**fwd, "dir": out})
+
+    def _on_alive(self, msg: Message) -> None:
+        for d, spec in self.links.items():
+            if msg.key == self.keys.link_alive(spec.neighbour):
+                self._nb_alive[d] = msg.kind == "put"
+                if msg.kind != "put" and d in self.neighbours:
+                    self.neighbours[d].alive = False
+
+    # ----- publishing ---------------------------------------------------
+    def _share(self, t_next: float, next_pose: np.ndarray, now: float) -> None:
+        self._hb += 1
+        meas = kin.forward(self.backend.read().theta, self.config.geometry)
+        payload = codec.encode({
+            "id": self.config.tile_id, "index": list(self.config.index), "t": t_next,
+            "next": _list(next_pose), "meas": _list(meas), "mode": self.controller.mode,
+            "hb": self._hb,
+        })
+        for d in self.links:
+            self._pubs[d].put(payload)
+
+    def _publish(self, now: float, t: float | None, leg: LegState, res: Any) -> None:
+        c = self.controller
+        margins = [self.links[d].material - a for d, a in (res.alpha if res else {}).items()
+                   if d in self.links]
+        state = {
+            "id": self.config.tile_id, "index": list(self.config.index), "t": t, "mono": now,
+            "version": c.current.version if c.current else 0, "mode": c.mode,
+            "cmd": _list(res.cmd) if res is not None and res.cmd is not None else None,
+            "meas": _list(kin.forward(leg.theta, self.config.geometry)),
+            "theta": _list(leg.theta), "speed": _list(leg.speed),
+            "alpha": res.alpha if res else {},
+            "material": {d: s.material for d, s in self.links.items()},
+            "margin": min(margins) if margins else None,
+            "reason": c.reason or self._last_error, "lateness": self.lateness,
+            "offset": self.sync.offset, "offset_err": _finite_or_none(self.sync.uncertainty()),
+            "faults": list(leg.faults), "counters": {**leg.counters, **self.stats},
+            "backend": self.backend.name, "rate": self.config.control.rate_hz,
+            "k": self.controller.k,
+        }
+        if "state" in self._pubs:
+            self._pubs["state"].put(codec.encode(state))
+
+    def _publish_final(self, reason: str) -> None:
+        self.controller.reason = reason
+        self._publish(self.clock(), self.sync.array_time(self.clock()), self.backend.read(), None)
+
+
+def _versioned(data: dict[str, Any]) -> Versioned:
+    version, apply_at = data.get("version"), data.get("apply_at")
+    if not isinstance(version, int) or not codec.finite(apply_at):
+        raise ParamError("pattern", data, "version (int) and apply_at (s)")
+    params = {k: v for k, v in data.items() if k not in ("version", "apply_at", "previous",
+                                                         "blend")}
+    return Versioned(version, float(apply_at), from_dict(params))
+
+
+def _pose(v: Any) -> np.ndarray:
+    if not (isinstance(v, list) and len(v) == 3 and all(codec.finite(x) for x in v)):
+        raise ParamError("pose", v, "[delta, phi, r] finite numbers")
+    return np.asarray(v, float)
+
+
+def _list(a: Any) -> list[float]:
+    return [float(x) for x in np.asarray(a, float).ravel()]
+
+
+def _finite_or_none(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def _loop_time() -> float:
+    return asyncio.get_running_loop().time()
+

@@ -1,0 +1,340 @@
+"""The tile's control law for one tick. Pure: no I/O, no clocks (time is passed in).
+
+Each tick the agent calls :meth:`Controller.tick` with the array time of the
+tick, the measured leg angles and what its neighbours last shared. The
+controller returns what to command (or that the backend must hold) and why.
+
+Safety layers, in order:
+
+1. Target from the pattern in force (blended across version changes, and
+   ramped from the measured pose after arming).
+2. Inverse kinematics: an unreachable target is never commanded.
+3. Leg-speed limit: the commanded leg angles move at most ``max_speed·dt``.
+4. α check on every link against the neighbour's shared next pose *and* its
+   current pose: a pose with α > L + tolerance is never commanded. The tile
+   then tries reduced tilts, then holds its last safe pose, and says why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tilenode import kinematics as kin
+from tilenode.arrayspec import LinkSpec
+from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.patterns import Versioned, phase_index
+from tilenode.ramps import blend_poses, smoothstep, trapezoid_step
+
+Array = NDArray[np.float64]
+
+STARTING, INACTIVE, ACTIVE, HOLD, FAULT = "starting", "inactive", "active", "hold", "fault"
+MODES = (STARTING, INACTIVE, ACTIVE, HOLD, FAULT)
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Control parameters (s, rad, rad/s, rad/s², mm).
+
+    ``max_speed``/``max_accel`` bound commanded leg motion (below the motor
+    model's own limits); ``blend`` is the duration of a pattern version
+    change; ``rest`` the level rest pose (δ, φ, r).
+    """
+
+    rate_hz: float = 100.0
+    tolerance: float = 0.0
+    max_speed: float = 2.5
+    max_accel: float = 40.0
+    ramp_speed: float = 0.6
+    ramp_accel: float = 3.0
+    blend: float = 1.0
+    rest: tuple[float, float, float] = (0.0, 0.0, 70.0)
+    tilt_steps: tuple[float, ...] = (0.5, 0.0)
+
+
+@dataclass
+class Neighbour:
+    """What a neighbour last shared: poses (δ, φ, r) and when (local monotonic s)."""
+
+    next_pose: Array
+    pose: Array
+    mode: str
+    heard: float
+    alive: bool = True
+
+
+@dataclass
+class TickResult:
+    """What to do this tick."""
+
+    mode: str
+    cmd: Array | None  # commanded pose (δ, φ, r); None → hold
+    theta: Array | None  # leg angles to command (rad); None → backend.hold()
+    next_pose: Array  # pose shared with neighbours for the next tick
+    alpha: dict[str, float] = field(default_factory=dict)
+    reason: str = ""
+    version: int = 0
+
+
+class Controller:
+    """Per-tile control state across ticks."""
+
+    def __init__(
+        self,
+        links: dict[str, LinkSpec],
+        config: ControlConfig | None = None,
+        geometry: TileGeometry = DEFAULT_GEOMETRY,
+        index: tuple[int, int] = (0, 0),
+    ) -> None:
+        self.links = links
+        self.config = config or ControlConfig()
+        self.geometry = geometry
+        self.index = index
+        self.mode = STARTING
+        self.reason = "waiting for clock and pattern"
+        self.current: Versioned | None = None
+        self.previous: Versioned | None = None
+        self.pending: list[Versioned] = []
+        self.theta_cmd: Array | None = None
+        self.cmd: Array | None = None
+        self._speed = np.zeros(3)
+        self._arm_from: tuple[float, Array] | None = None
+        self._arm_duration = 0.0
+        self._resting = False
+        self.armed = False
+
+    # ----- inputs -------------------------------------------------------
+    def offer_pattern(self, v: Versioned) -> bool:
+        """A pattern message arrived; returns True if it is new."""
+        known = max([p.version for p in self.pending] + [self.current.version if self.current
+                                                          else -1])
+        if v.version <= known:
+            return False
+        self.pending.append(v)
+        self.pending.sort(key=lambda p: p.apply_at)
+        return True
+
+    def arm(self, t: float, theta_meas: Array) -> None:
+        """Start (or resume) following the pattern, ramping from the measured legs."""
+        self.armed = True
+        self._resting = False
+        self._start_ramp(t, theta_meas)
+        if self.mode in (INACTIVE, HOLD, FAULT):
+            self.mode = ACTIVE
+            self.reason = ""
+
+    def disarm(self, reason: str = "disarmed") -> None:
+        self.armed = False
+        if self.mode == ACTIVE:
+            self.mode = INACTIVE
+        self.reason = reason
+
+    def enter_hold(self, reason: str, rest: bool = False) -> None:
+        """Stop following the pattern; with ``rest`` ramp to the rest pose first."""
+        if self.mode in (ACTIVE, INACTIVE, STARTING) or (rest and not self._resting):
+            self.mode = HOLD
+            self.reason = reason
+            self.armed = False
+            self._resting = rest
+            self._speed = np.zeros(3)
+
+    def enter_fault(self, reason: str) -> None:
+        self.mode = FAULT
+        self.reason = reason
+        self.armed = False
+        self._resting = False
+
+    def _start_ramp(self, t: float, theta_meas: Array) -> None:
+        self.theta_cmd = np.asarray(theta_meas, float).copy()
+        self.cmd = kin.forward(self.theta_cmd, self.geometry)
+        self._arm_from = (t, self.theta_cmd.copy())
+        self._arm_duration = 0.0  # computed on the first tick from the distance
+
+    # ----- the tick -----------------------------------------------------
+    def pattern_pose(self, t: float) -> Array | None:
+        """Target pose at array time t from the versions in force (blended)."""
+        while self.pending and self.pending[0].apply_at <= t:
+            nxt = self.pending.pop(0)
+            self.previous = self.current if self.current and nxt.apply_at > t - 1.0 else None
+            self.current = nxt
+        if self.current is None:
+            return None
+        pose = self._pose_of(self.current, t)
+        if self.previous is not None:
+            w = (t - self.current.apply_at) / self.config.blend
+            if w >= 1.0:
+                self.previous = None
+            else:
+                pose = blend_poses(self._pose_of(self.previous, t), pose, smoothstep(w))
+        return pose
+
+    @property
+    def k(self) -> float:
+        """Phase index under the pattern in force (depends on its Δ)."""
+        return self._k(self.current) if self.current else 0.0
+
+    def _k(self, v: Versioned) -> float:
+        return float(phase_index(self.index, float(v.pattern.delta)))
+
+    def _pose_of(self, v: Versioned, t: float) -> Array:
+        return v.pattern.pose(t, self._k(v))
+
+    def tick(self, t: float, dt: float, theta_meas: Array, neighbours: dict[str, Neighbour],
+             ) -> TickResult:
+        """One control step at array time ``t`` (s) with period ``dt`` (s)."""
+        target = self.pattern_pose(t)
+        version = self.current.version if self.current else 0
+        meas_pose = kin.forward(theta_meas, self.geometry)
+        if self.mode == STARTING and target is not None:
+            self.mode = INACTIVE
+            self.reason = "not armed"
+        if self.mode == HOLD and self._resting:
+            return self._rest_step(t, dt, theta_meas, neighbours, version)
+        if self.mode != ACTIVE or target is None:
+            self.theta_cmd = None
+            self.cmd = None
+            return TickResult(self.mode, None, None, meas_pose,
+                              self._alphas(meas_pose, neighbours), self.reason, version)
+        if self.theta_cmd is None:
+            self._start_ramp(t, theta_meas)
+        theta_t, ok = kin.inverse(target, self.geometry)
+        if not ok:
+            return self._hold_last(t, neighbours, version, "target outside the workspace")
+        theta_t = self._arm_ramp(t, theta_t)
+        theta_new = self._limit_speed(theta_t, dt)
+        pose_new = kin.forward(theta_new, self.geometry) if not np.allclose(
+            theta_new, theta_t, atol=1e-9) else target
+        pose_new = np.asarray(pose_new, float)
+        chosen, alphas, why = self._safe_choice(pose_new, neighbours)
+        if chosen is None:
+            return self._hold_last(t, neighbours, version, why)
+        if chosen is not pose_new:
+            theta_c, ok = kin.inverse(chosen, self.geometry)
+            if not ok:
+                return self._hold_last(t, neighbours, version, why)
+            theta_new = self._limit_speed(theta_c, dt)
+            pose_new = kin.forward(theta_new, self.geometry)
+        self._speed = (theta_new - self.theta_cmd) / dt if self.theta_cmd is not None else \
+            np.zeros(3)
+        self.theta_cmd, self.cmd = theta_new, pose_new
+        nxt = self.pattern_pose_peek(t + dt)
+        self.reason = why
+        return TickResult(ACTIVE, pose_new, theta_new, nxt if nxt is not None else pose_new,
+                          alphas, why, version)
+
+    def pattern_pose_peek(self, t: float) -> Array | None:
+        """Target at a future time without consuming pending versions."""
+        if self.current is None:
+            return None
+        versions = [self.current, *self.pending]
+        cur = [v for v in versions if v.apply_at <= t]
+        v = cur[-1] if cur else self.current
+        return self._pose_of(v, t)
+
+    # ----- helpers ------------------------------------------------------
+    def _arm_ramp(self, t: float, theta_t: Array) -> Array:
+        if self._arm_from is None:
+            return theta_t
+        t0, th0 = self._arm_from
+        if self._arm_duration == 0.0:
+            dist = float(np.max(np.abs(theta_t - th0)))
+            self._arm_duration = max(0.5, 1.5 * dist / self.config.ramp_speed)
+        w = (t - t0) / self._arm_duration
+        if w >= 1.0:
+            self._arm_from = None
+            return theta_t
+        return th0 + smoothstep(w) * (theta_t - th0)
+
+    def _limit_speed(self, theta: Array, dt: float) -> Array:
+        if self.theta_cmd is None:
+            return theta
+        step = self.config.max_speed * dt
+        return self.theta_cmd + np.clip(theta - self.theta_cmd, -step, step)
+
+    def _alphas(self, pose: Array, neighbours: dict[str, Neighbour]) -> dict[str, float]:
+        out = {}
+        g = self.geometry
+        for d, nb in neighbours.items():
+            link = self.links.get(d)
+            if link is None:
+                continue
+            out[d] = float(kin.alpha(pose, nb.pose, link.offset, g.plate_edge, g.plate_height))
+        return out
+
+    def _safe_choice(self, pose: Array, neighbours: dict[str, Neighbour],
+                     ) -> tuple[Array | None, dict[str, float], str]:
+        """First candidate pose that keeps α ≤ L + tol on every link against both the
+        neighbour's shared next pose and its current pose."""
+        dirs = [d for d in neighbours if d in self.links]
+        cands = [pose]
+        for s in self.config.tilt_steps:
+            cands.append(np.array([pose[0], pose[1] * s, pose[2]]))
+        if self.cmd is not None:
+            cands.append(self.cmd)
+        if not dirs:
+            return pose, {}, ""
+        c = np.stack(cands)[:, None, None, :]  # (C, N, 2, 3)
+        others = np.stack([np.stack([neighbours[d].next_pose, neighbours[d].pose]) for d in dirs])
+        offs = np.array([self.links[d].offset for d in dirs])[None, :, None, :]
+        g = self.geometry
+        a = kin.alpha(c, others[None], offs, g.plate_edge, g.plate_height)  # (C, N, 2)
+        limit = np.array([self.links[d].material for d in dirs]) + self.config.tolerance
+        worst = a.max(axis=-1)  # (C, N)
+        ok = np.all(worst <= limit[None, :] + 1e-9, axis=-1)
+        alphas0 = {d: float(worst[0, i]) for i, d in enumerate(dirs)}
+        if ok[0]:
+            return cands[0], alphas0, ""
+        bad = [d for i, d in enumerate(dirs) if worst[0, i] > limit[i]]
+        why = f"alpha > L on {','.join(bad)}"
+        for ci in range(1, len(cands)):
+            if ok[ci]:
+                kind = "holding last safe pose" if ci == len(cands) - 1 and self.cmd is not None \
+                    else "tilt reduced"
+                return cands[ci], {d: float(worst[ci, i]) for i, d in enumerate(dirs)}, \
+                    f"{why}: {kind}"
+        return None, alphas0, f"{why}: no safe pose, holding"
+
+    def _hold_last(self, t: float, neighbours: dict[str, Neighbour], version: int, why: str,
+                   ) -> TickResult:
+        self.reason = why
+        pose = self.cmd
+        if pose is None or self.theta_cmd is None:
+            return TickResult(self.mode, None, None, np.asarray(self.config.rest, float),
+                              {}, why, version)
+        self._speed = np.zeros(3)
+        return TickResult(self.mode, pose, self.theta_cmd.copy(), pose,
+                          self._alphas(pose, neighbours), why, version)
+
+    def _rest_step(self, t: float, dt: float, theta_meas: Array,
+                   neighbours: dict[str, Neighbour], version: int) -> TickResult:
+        cfg = self.config
+        if self.theta_cmd is None:
+            self.theta_cmd = np.asarray(theta_meas, float).copy()
+            self._speed = np.zeros(3)
+        rest_theta, ok = kin.inverse(np.asarray(cfg.rest, float), self.geometry)
+        if not ok:
+            rest_theta = self.theta_cmd
+        th, v = trapezoid_step(self.theta_cmd, self._speed, rest_theta, cfg.ramp_speed,
+                               cfg.ramp_accel, dt)
+        pose = kin.forward(th, self.geometry)
+        chosen, alphas, why = self._safe_choice(pose, neighbours)
+        if chosen is not pose:
+            # a neighbour is in the way: stop this step (decelerate within a_max)
+            v = self._speed - np.clip(self._speed, -cfg.ramp_accel * dt, cfg.ramp_accel * dt)
+            th = self.theta_cmd + v * dt
+            pose = kin.forward(th, self.geometry)
+            alphas = self._alphas(pose, neighbours)
+        self.theta_cmd, self._speed, self.cmd = th, v, pose
+        done = bool(np.all(np.abs(th - rest_theta) < 1e-4) and np.all(np.abs(v) < 1e-6))
+        if done:
+            self._resting = False
+            self.reason = self.reason + " (at rest)" if "at rest" not in self.reason else \
+                self.reason
+        return TickResult(HOLD, pose, th, pose, alphas, self.reason or why, version)
+
+    @property
+    def resting(self) -> bool:
+        """True while ramping to the rest pose."""
+        return self._resting

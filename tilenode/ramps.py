@@ -1,0 +1,68 @@
+"""Smooth transitions in pose and leg space. Pure functions.
+
+* :func:`blend_poses` mixes two poses through their tilt vectors, so a change
+  of travel direction Δ also blends smoothly.
+* :func:`smoothstep` is the C¹ weight used for blends.
+* :func:`trapezoid_step` moves leg angles towards a fixed target with bounded
+  speed and acceleration (used for the ramp to rest).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+def smoothstep(x: float) -> float:
+    """0 → 0, 1 → 1, zero slope at both ends; clipped outside [0, 1]."""
+    x = min(1.0, max(0.0, x))
+    return x * x * (3.0 - 2.0 * x)
+
+
+def tilt_vector(pose: ArrayLike) -> Array:
+    """(φ cos δ, φ sin δ) of poses (..., 3): signed tilts become one vector."""
+    p = np.asarray(pose, float)
+    return np.stack([p[..., 1] * np.cos(p[..., 0]), p[..., 1] * np.sin(p[..., 0])], axis=-1)
+
+
+def from_tilt_vector(v: ArrayLike, r: ArrayLike, delta_hint: float = 0.0) -> Array:
+    """Inverse of :func:`tilt_vector`; the sign of φ follows the hint direction."""
+    vv = np.asarray(v, float)
+    phi = np.hypot(vv[..., 0], vv[..., 1])
+    delta = np.where(phi > 1e-12, np.arctan2(vv[..., 1], vv[..., 0]), delta_hint)
+    # prefer a signed tilt along the hint (so patterns along Δ keep δ = Δ)
+    flip = np.cos(delta - delta_hint) < 0
+    delta = np.where(flip, delta + np.pi, delta)
+    phi = np.where(flip, -phi, phi)
+    delta = (delta + np.pi) % (2 * np.pi) - np.pi
+    return np.stack(np.broadcast_arrays(delta, phi, np.asarray(r, float)), axis=-1)
+
+
+def blend_poses(a: ArrayLike, b: ArrayLike, w: float) -> Array:
+    """Pose between a (w = 0) and b (w = 1), interpolating tilt vector and r."""
+    pa, pb = np.asarray(a, float), np.asarray(b, float)
+    if w <= 0.0:
+        return pa.copy()
+    if w >= 1.0:
+        return pb.copy()
+    v = (1 - w) * tilt_vector(pa) + w * tilt_vector(pb)
+    r = (1 - w) * pa[..., 2] + w * pb[..., 2]
+    return from_tilt_vector(v, r, float(np.ravel(pb[..., 0])[0]))
+
+
+def trapezoid_step(
+    theta: ArrayLike, speed: ArrayLike, target: ArrayLike, v_max: float, a_max: float, dt: float
+) -> tuple[Array, Array]:
+    """One step (dt s) of a per-leg trapezoidal move towards ``target`` (rad).
+
+    Speed stays within ±v_max (rad/s) and changes by at most a_max·dt
+    (rad/s²); the move decelerates in time to stop at the target.
+    Returns (theta, speed).
+    """
+    th, v, tgt = (np.asarray(x, float) for x in (theta, speed, target))
+    err = tgt - th
+    mag = np.minimum(np.minimum(v_max, np.sqrt(2.0 * a_max * np.abs(err))), np.abs(err) / dt)
+    v_new = v + np.clip(np.sign(err) * mag - v, -a_max * dt, a_max * dt)
+    return th + v_new * dt, v_new

@@ -1,0 +1,44 @@
+"""Absolute tick deadlines, aligned to the array-time grid. Pure.
+
+Tick n is due when array time reaches n·period, i.e. at local monotonic
+``n·period − offset``; before the clock is known deadlines follow the local
+clock. After a stall the schedule re-phases to the next future deadline:
+missed ticks are skipped, never run in a burst.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class Deadlines:
+    """Deadline generator for a fixed period (s)."""
+
+    def __init__(self, period: float, start: float) -> None:
+        self.period = period
+        self._deadline = start
+        self.skipped = 0
+
+    def next_deadline(self, now: float, offset: float | None) -> float:
+        """The next deadline (local monotonic s) after the previous one."""
+        p = self.period
+        cand = self._deadline + p
+        if offset is not None:
+            cand = round((cand + offset) / p) * p - offset
+            if cand <= self._deadline + 0.5 * p:
+                cand += p
+        if cand < now - 0.5 * p:
+            base = offset or 0.0
+            nxt = math.ceil((now + base) / p) * p - base
+            self.skipped += max(0, round((nxt - cand) / p))
+            cand = nxt
+        self._deadline = cand
+        return cand
+
+    def late(self, now: float) -> float:
+        """How late ``now`` is for the current deadline (s)."""
+        return now - self._deadline
+
+    def missed(self, now: float) -> bool:
+        """True when ``now`` is a whole period or more past the current deadline."""
+        return self.late(now) >= self.period
