@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any
 
 from tilenode import analysis
@@ -34,7 +35,7 @@ class PatternBook:
     """
 
     def __init__(self, array: ArraySpec, geometry: TileGeometry = DEFAULT_GEOMETRY,
-                 lead: float = 0.06, rows_hint: int = 3) -> None:
+                 lead: float = 0.08, rows_hint: int = 3) -> None:
         self.array = array
         self.geometry = geometry
         self.lead = lead
@@ -60,8 +61,11 @@ class PatternBook:
             self._planned[key] = res.value
         return self._planned[key]
 
-    def propose(self, update: Any, now: float) -> Versioned:
+    def propose(self, update: Any, now: float | Callable[[], float]) -> Versioned:
         """Validate ``update`` against the active pattern; return the next version.
+
+        ``now`` is the array time (s), or a function giving it, read after the
+        validation so ``apply_at`` is ``lead`` s after the answer is ready.
 
         Raises :class:`ParamError` (or :class:`InfeasibleError`) and leaves the
         active pattern unchanged.
@@ -76,7 +80,7 @@ class PatternBook:
                 planned = self.planned_phi(update["preset"], float(delta))
         pattern = merge(current, update, planned_phi=planned)
         self.check_feasible(pattern)
-        apply_at = now + self.lead
+        apply_at = (now() if callable(now) else now) + self.lead
         if self.active is not None and isinstance(update, dict):
             pattern = _phase_continuous(self.active.pattern, pattern, apply_at, update)
         version = (self.active.version if self.active else 0) + 1
@@ -95,10 +99,14 @@ class PatternBook:
         worst = max(range(len(links)), key=lambda i: excess[i])
         field = "phi_max" if isinstance(pattern, SinePattern) else "phi_f"
         best = self._best(pattern, links, field)
-        if not bool(res.reachable.all()):
-            raise InfeasibleError(field, getattr(pattern, field), "every pose reachable",
-                                  "the cycle leaves the tile workspace", link="", best=best)
         ln = links[worst]
+        if not bool(res.reachable.all()):
+            raise InfeasibleError(
+                field, getattr(pattern, field),
+                f"every pose reachable (largest feasible {field} = "
+                f"{'none' if best is None else f'{best:.4f}'} rad)",
+                "the cycle leaves the tile workspace", link=ln.name,
+                lmin=float(res.lmin[worst]), material=ln.material, best=best)
         raise InfeasibleError(
             field, getattr(pattern, field),
             f"L_min <= L on every link (largest feasible {field} = "

@@ -14,9 +14,11 @@ def build_parser() -> argparse.ArgumentParser:
         prog="coordinator",
         description="Broadcast the array clock and pattern; validate changes. "
                     "Subcommands: set, get, arm, disarm, status.")
-    p.add_argument("--pattern", default="A", help="initial preset (A, B, S100_240, ...)")
+    p.add_argument("--pattern", default="A",
+                   help="initial preset (A, B, S100_240, ...) or a JSON update such as "
+                        "'{\"preset\": \"A\", \"phi_max\": 0.1}'")
     p.add_argument("--clock-rate", type=float, default=20.0, help="clock messages per s")
-    p.add_argument("--lead", type=float, default=0.06,
+    p.add_argument("--lead", type=float, default=0.08,
                    help="s between accepting a change and applying it (apply_at)")
     p.add_argument("--log-level", default="INFO")
     add_array_args(p)
@@ -40,13 +42,29 @@ def _run(args: argparse.Namespace) -> int:
         import dataclasses
 
         opts = dataclasses.replace(opts, listen=("tcp/127.0.0.1:7447",))
+    initial = initial_update(args.pattern)
     book = PatternBook(array_from_args(args), lead=args.lead)
     coord = Coordinator(CoordinatorConfig(zenoh=opts, clock_hz=args.clock_rate,
-                                          initial={"preset": args.pattern}), book)
-    # validate the initial pattern before opening anything
-    book.commit(book.propose({"preset": args.pattern}, 0.0))
-    book.active = None
+                                          initial=initial), book)
+    book.propose(initial, 0.0)  # validate before opening anything (raises ParamError)
     return run_async(coord.run)
+
+
+def initial_update(text: str) -> dict:
+    """``--pattern`` value → an update map: a preset name or a JSON object."""
+    import json
+
+    from tilenode.errors import ParamError
+
+    if text.lstrip().startswith("{"):
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ParamError("pattern", text, "a preset name or a JSON object", str(e)) from e
+        if not isinstance(value, dict):
+            raise ParamError("pattern", text, "a JSON object")
+        return value
+    return {"preset": text}
 
 
 def main(argv: list[str] | None = None) -> int:

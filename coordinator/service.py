@@ -127,13 +127,14 @@ class Coordinator:
             if msg.key.endswith("/alive"):
                 self._on_alive(msg.key, msg.kind)
                 continue
-            self.handle_set(msg.payload)
+            # validation can take tens of ms: keep it off the loop so the clock stays steady
+            await asyncio.to_thread(self.handle_set, msg.payload)
 
     def handle_set(self, payload: bytes) -> bool:
         """Validate and apply one ``pattern/set`` payload; publish the result. Never raises."""
         try:
             update = codec.decode_map(payload)
-            v = self.book.propose(update, self.array_time())
+            v = self.book.propose(update, self.array_time)
         except ParamError as e:
             err = e.to_dict()
             err["version"] = self.book.active.version if self.book.active else 0

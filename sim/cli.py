@@ -15,6 +15,7 @@ from tilenode.cli_util import run_cli
 
 #: Subcommand modules, in help order.
 SUBCOMMANDS = [
+    "sim.cmd_runtime",
     "sim.cmd_analysis",
 ]
 
@@ -23,7 +24,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sim", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMANDS:
-        importlib.import_module(name).register(sub)
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name != name:
+                raise
+            continue  # a subcommand module not present in this build
+        module.register(sub)
     return parser
 
 

@@ -48,7 +48,7 @@ class AgentConfig:
     clock: ClockConfig = field(default_factory=ClockConfig)
     geometry: TileGeometry = DEFAULT_GEOMETRY
     auto_arm: bool = False
-    neighbour_timeout: float = 0.1  # s without a link message → neighbour lost
+    neighbour_timeout: float = 0.12  # s without a link message → neighbour lost
     overrun_limit: int = 3  # consecutive overruns → hold
     shutdown_ramp: float = 3.0  # s allowed for the ramp to rest on SIGTERM
 
@@ -81,7 +81,7 @@ class Agent:
     async def run(self, stop: asyncio.Event) -> int:
         """Run until ``stop`` is set; then ramp to rest, withdraw and close. Returns 0."""
         loop = asyncio.get_running_loop()
-        inbox = Inbox(loop)
+        inbox = Inbox(loop, clock=self.clock)
         await self.backend.open()
         session = await open_session(self.config.zenoh, stop)
         if session is None:
@@ -216,6 +216,8 @@ class Agent:
         if self.sync.stale(now):
             c.enter_hold("coordinator clock lost", rest=True)
             return
+        if self.lateness > 0.5 * self.config.neighbour_timeout:
+            return  # we were starved ourselves: silence now says nothing about the neighbours
         for d, nb in self.neighbours.items():
             lost = not self._nb_alive.get(d, True) or now - nb.heard > \
                 self.config.neighbour_timeout
@@ -252,8 +254,7 @@ class Agent:
         t = data.get("t")
         if not codec.finite(t):
             raise ParamError("t", t, "finite array time in s")
-        # received is on the loop clock; translate to our clock for tests with fake clocks
-        if not self.sync.observe(float(t), received - _loop_time() + self.clock(),
+        if not self.sync.observe(float(t), received,
                                  data.get("epoch") if isinstance(data.get("epoch"), int) else
                                  None) and self.controller.mode == ACTIVE:
             self.controller.enter_hold("array time jumped")
@@ -294,7 +295,7 @@ class Agent:
             return
         pose = _pose(data.get("meas"))
         nxt = _pose(data.get("next", data.get("meas")))
-        now = received - _loop_time() + self.clock()
+        now = received
         self.neighbours[d] = Neighbour(nxt, pose, str(data.get("mode", "")), now)
         self._nb_alive.setdefault(d, True)
         fwd = data.get("fwd")
@@ -373,7 +374,4 @@ def _list(a: Any) -> list[float]:
 def _finite_or_none(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
-
-def _loop_time() -> float:
-    return asyncio.get_running_loop().time()
 

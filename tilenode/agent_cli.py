@@ -26,6 +26,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--vid-pid", default=None, help="USB VID:PID (with --port auto)")
     p.add_argument("--rate", type=float, default=100.0, help="control tick rate in Hz")
     p.add_argument("--arm", action="store_true", help="arm by itself once ready")
+    p.add_argument("--neighbour-timeout", type=float, default=0.12,
+                   help="s without a heartbeat before a neighbour is declared lost")
+    p.add_argument("--clock-timeout", type=float, default=0.3,
+                   help="s without a clock message before the coordinator is declared lost")
     p.add_argument("--log-level", default="WARNING")
     add_array_args(p)
     add_zenoh_args(p)
@@ -36,16 +40,22 @@ def build_parser() -> argparse.ArgumentParser:
 def make_config(args: argparse.Namespace):  # -> AgentConfig
     from tilenode.agent import AgentConfig
     from tilenode.arrayspec import parse_index
+    from tilenode.clocksync import ClockConfig
     from tilenode.control import ControlConfig
 
     if not 1.0 <= args.rate <= 1000.0:
         raise CliError(f"--rate={args.rate} is not allowed: 1 <= rate <= 1000 Hz")
     if not 0 <= args.id < 2**31:
         raise CliError(f"--id={args.id} is not allowed: 0 <= id < 2^31")
+    for name in ("neighbour_timeout", "clock_timeout"):
+        v = getattr(args, name)
+        if not 0.01 <= v <= 60:
+            raise CliError(f"--{name.replace('_', '-')}={v} is not allowed: 0.01..60 s")
     return AgentConfig(
         tile_id=args.id, index=parse_index(args.index), array=array_from_args(args),
         zenoh=options_from_args(args), control=ControlConfig(rate_hz=args.rate),
-        auto_arm=args.arm,
+        clock=ClockConfig(timeout=args.clock_timeout), auto_arm=args.arm,
+        neighbour_timeout=args.neighbour_timeout,
     )
 
 

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 
 @dataclass(frozen=True)
 class Message:
-    """One received sample: key, payload bytes, receive time (loop clock, s) and kind."""
+    """One received sample: key, payload bytes, arrival time (the inbox clock, s) and kind."""
 
     key: str
     payload: bytes
@@ -33,8 +35,10 @@ class Inbox:
     :attr:`dropped` counts it.
     """
 
-    def __init__(self, loop: asyncio.AbstractEventLoop, maxlen: int = 4096) -> None:
+    def __init__(self, loop: asyncio.AbstractEventLoop, maxlen: int = 4096,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self._loop = loop
+        self._clock = clock
         self._queue: collections.deque[Message] = collections.deque()
         self._maxlen = maxlen
         self._event = asyncio.Event()
@@ -44,16 +48,18 @@ class Inbox:
         """Zenoh callback (runs on a Zenoh thread)."""
         try:
             kind = "delete" if str(sample.kind).endswith("DELETE") else "put"
-            msg = (str(sample.key_expr), sample.payload.to_bytes(), kind, sample.timestamp)
+            # stamped here, on arrival, not when the loop gets round to it
+            msg = (str(sample.key_expr), sample.payload.to_bytes(), kind, sample.timestamp,
+                   self._clock())
             self._loop.call_soon_threadsafe(self._put, msg)
         except RuntimeError:  # loop closed: the process is shutting down
             pass
 
-    def _put(self, msg: tuple[str, bytes, str, Any]) -> None:
+    def _put(self, msg: tuple[str, bytes, str, Any, float]) -> None:
         if len(self._queue) >= self._maxlen:
             self._queue.popleft()
             self.dropped += 1
-        self._queue.append(Message(msg[0], msg[1], self._loop.time(), msg[2], msg[3]))
+        self._queue.append(Message(msg[0], msg[1], msg[4], msg[2], msg[3]))
         self._event.set()
 
     def drain(self) -> list[Message]:

@@ -22,7 +22,7 @@ class ClockConfig:
     window: int = 40
     slew: float = 0.005
     step_limit: float = 0.25
-    timeout: float = 0.25
+    timeout: float = 0.3
 
 
 class ClockSync:
@@ -38,6 +38,7 @@ class ClockSync:
         self.last_message: float | None = None
         self.epoch: int | None = None
         self.jumps = 0
+        self._disagree = 0
 
     @property
     def synced(self) -> bool:
@@ -58,8 +59,14 @@ class ClockSync:
         self.last_message = received
         raw = array_time - received
         if self.offset is not None and abs(raw - self.offset) > self.config.step_limit:
+            # one late message is only delay; a jump shows in several messages in a row
+            self._disagree += 1
+            if self._disagree < 3:
+                return True
             self.jumps += 1
+            self._disagree = 0
             return False
+        self._disagree = 0
         self._samples.append((received, raw))
         if self.offset is None:
             self.offset = max(r for _, r in self._samples)

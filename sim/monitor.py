@@ -1,0 +1,122 @@
+"""A synchronous observer of a running array: latest tile states, patterns, errors.
+
+Used by ``sim spawn``/``sim demo`` for their tables and by tests and
+benchmarks. Zenoh callbacks only decode and append under a lock.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from tilenode import codec
+from tilenode.keys import Keys
+from tilenode.zconfig import ZenohOptions
+
+
+class Monitor:
+    """Collects ``<prefix>/tile/*/state``, ``pattern`` and ``pattern/error`` messages."""
+
+    def __init__(self, endpoint: str, prefix: str = "dms", history: int = 0) -> None:
+        self.opts = ZenohOptions(mode="client", connect=(endpoint,), prefix=prefix)
+        self.keys = Keys(prefix)
+        self.lock = threading.Lock()
+        self.latest: dict[int, dict[str, Any]] = {}
+        self.history: dict[int, collections.deque[tuple[float, dict[str, Any]]]] = \
+            collections.defaultdict(lambda: collections.deque(maxlen=history or 1))
+        self.keep_history = history > 0
+        self.patterns: list[dict[str, Any]] = []
+        self.errors: list[dict[str, Any]] = []
+        self.session: Any = None
+
+    def __enter__(self) -> Monitor:
+        import zenoh
+
+        end = time.monotonic() + 10.0
+        while True:
+            try:
+                self.session = zenoh.open(self.opts.to_config())
+                break
+            except zenoh.ZError:
+                if time.monotonic() > end:
+                    raise
+                time.sleep(0.1)
+        k = self.keys
+        self._subs = [
+            self.session.declare_subscriber(k.all_states, self._on_state),
+            self.session.declare_subscriber(k.pattern, self._on_pattern),
+            self.session.declare_subscriber(k.pattern_error, self._on_error),
+        ]
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s in getattr(self, "_subs", []):
+            s.undeclare()
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+
+    def _on_state(self, sample: Any) -> None:
+        try:
+            st = codec.decode_map(sample.payload.to_bytes())
+            tid = int(st["id"])
+        except Exception:
+            return
+        now = time.monotonic()
+        with self.lock:
+            self.latest[tid] = st
+            if self.keep_history:
+                self.history[tid].append((now, st))
+
+    def _on_pattern(self, sample: Any) -> None:
+        try:
+            with self.lock:
+                self.patterns.append(codec.decode_map(sample.payload.to_bytes()))
+        except Exception:
+            return
+
+    def _on_error(self, sample: Any) -> None:
+        try:
+            with self.lock:
+                self.errors.append(codec.decode_map(sample.payload.to_bytes()))
+        except Exception:
+            return
+
+    def snapshot(self) -> dict[int, dict[str, Any]]:
+        with self.lock:
+            return dict(self.latest)
+
+    def wait_for(self, pred: Callable[[Monitor], bool], timeout: float, poll: float = 0.05) -> bool:
+        """Poll ``pred(self)`` until true or ``timeout`` s pass."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self.lock:
+                ok = pred(self)
+            if ok:
+                return True
+            time.sleep(poll)
+        return False
+
+    def put(self, key: str, payload: bytes) -> None:
+        self.session.put(key, payload)
+
+
+def status_table(states: dict[int, dict[str, Any]]) -> str:
+    """A fixed-width table of tile states (one line per tile)."""
+    lines = [f"{'id':>3} {'index':>6} {'mode':>9} {'ver':>4} {'t (s)':>8} {'φ cmd':>7} "
+             f"{'r cmd':>6} {'min L−α':>8} {'late ms':>7}  reason"]
+    for tid in sorted(states):
+        st = states[tid]
+        cmd = st.get("cmd") or [0.0, float("nan"), float("nan")]
+        margin = st.get("margin")
+        t = st.get("t")
+        lines.append(
+            f"{tid:>3} {str(tuple(st.get('index', ()))):>6} {st.get('mode', '?'):>9} "
+            f"{st.get('version', 0):>4} {t if t is not None else float('nan'):>8.2f} "
+            f"{cmd[1]:>7.3f} {cmd[2]:>6.1f} "
+            f"{margin if margin is not None else float('nan'):>8.1f} "
+            f"{1000 * (st.get('lateness') or 0.0):>7.2f}  {st.get('reason', '')[:40]}")
+    return "\n".join(lines)
