@@ -161,11 +161,7 @@ def link_lmin(
     if not links:
         raise ParamError("links", 0, "at least one link")
     shape, bp = _batched(pattern)
-    scalar = dataclasses.replace(
-        pattern, **{f.name: float(np.ravel(getattr(pattern, f.name))[0])
-                    for f in dataclasses.fields(pattern)}
-    )
-    period = scalar.period()
+    period = _period_of(pattern)
     n = samples or _samples_for(pattern, period)
     if verify is None:
         verify = not shape
@@ -176,10 +172,34 @@ def link_lmin(
         n *= 2
         finer, tfiner, rfiner = _lmin_pass(bp, links, shape, period, n, geometry)
         done = bool(np.all(np.abs(finer - best) < tol))
-        best, tbest, reach = np.maximum(best, finer), np.where(finer > best, tfiner, tbest), reach & rfiner
+        tbest = np.where(finer > best, tfiner, tbest)
+        best, reach = np.maximum(best, finer), reach & rfiner
         if done:
             break
     return LminResult(best, np.mod(tbest, period), reach, period, n)
+
+
+#: Fields that set a pattern's period: they must be single values in a vectorised call.
+_PERIOD_FIELDS = ("f_s", "f_h", "t_s", "vib_f")
+#: Amplitudes whose being zero drops an oscillation from the period.
+_AMPLITUDE_FIELDS = ("h_max", "vib_a")
+
+
+def _period_of(pattern: Pattern) -> float:
+    """Common period (s) of a possibly array-valued pattern.
+
+    Amplitude fields are taken at their largest magnitude, so an oscillation
+    that is off in some batch elements (``h_max = 0``) still sets the period.
+    """
+    changes: dict[str, float] = {}
+    for f in dataclasses.fields(pattern):
+        v = np.asarray(getattr(pattern, f.name), float)
+        if f.name in _PERIOD_FIELDS and v.size > 1 and np.ptp(v) > 0:
+            raise ParamError(f.name, "an array", "a single value in a vectorised call",
+                             "it sets the common period")
+        changes[f.name] = float(np.max(np.abs(v))) if f.name in _AMPLITUDE_FIELDS else float(
+            v.ravel()[0])
+    return dataclasses.replace(pattern, **changes).period()
 
 
 def _lmin_pass(
@@ -188,7 +208,7 @@ def _lmin_pass(
 ) -> tuple[Array, Array, NDArray[np.bool_]]:
     """One coarse sampling of n points per period plus local refinement of the maximum."""
     t = np.linspace(0.0, period, n, endpoint=False)
-    tt = np.broadcast_to(t, shape + (len(links), n))
+    tt = np.broadcast_to(t, (*shape, len(links), n))
     a, ok = _alpha_at(bp, links, tt, geometry)
     reach = np.all(ok, axis=-1)
     idx = np.argmax(a, axis=-1)
