@@ -1,0 +1,136 @@
+"""Forward/inverse kinematics, plate geometry and α between two tiles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tilenode import analysis
+from tilenode import kinematics as kin
+
+TH_MAX = 7 * math.pi / 18
+theta_st = st.floats(0.0, TH_MAX, allow_nan=False)
+pose_st = st.tuples(st.floats(-math.pi, math.pi), st.floats(0.0, 0.4), st.floats(40.0, 100.0))
+
+
+def plate_normal(pose: np.ndarray) -> np.ndarray:
+    return kin.plate_rotation(pose)[..., :, 2]
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.1, 0.5, 1.0, TH_MAX])
+def test_equal_legs_are_level_at_l_sin_theta(theta: float) -> None:
+    pose = kin.forward(np.full(3, theta))
+    assert pose[1] == pytest.approx(0.0, abs=1e-9)
+    assert pose[2] == pytest.approx(130.0 * math.sin(theta), rel=1e-12, abs=1e-12)
+
+
+def test_round_trip_over_the_workspace() -> None:
+    theta, pose = analysis.workspace(9)
+    back, ok = kin.inverse(pose)
+    assert ok.all()
+    again = kin.forward(back)
+    # compare plate normal and centre: δ is arbitrary when φ = 0
+    assert np.allclose(plate_normal(again), plate_normal(pose), atol=1e-9)
+    assert np.allclose(kin.plate_centre(again), kin.plate_centre(pose), atol=1e-9)
+    assert np.allclose(back, theta, atol=1e-7)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.tuples(theta_st, theta_st, theta_st))
+def test_round_trip_property(theta: tuple[float, float, float]) -> None:
+    pose = kin.forward(np.array(theta))
+    back, ok = kin.inverse(pose)
+    assert bool(ok)
+    assert np.allclose(back, theta, atol=1e-6)
+    assert 0.0 <= pose[1] <= math.pi and -math.pi <= pose[0] <= math.pi
+
+
+def test_plate_centre_is_mirror_of_base_and_joints_lie_on_the_mirror() -> None:
+    theta = np.array([0.3, 0.7, 1.1])
+    pose = kin.forward(theta)
+    n = kin.mirror_normal(pose)
+    j = kin.joints(theta)
+    d = j @ n
+    assert np.allclose(d, pose[2] / 2)  # every joint at distance r/2 along n
+    assert np.allclose(plate_normal(pose) @ [0, 0, 1], math.cos(pose[1]))
+
+
+def test_paper_operating_point_reachable() -> None:
+    theta, ok = kin.inverse([0.0, math.pi / 9, 70.0])
+    assert ok
+    assert np.allclose(kin.forward(theta), [0.0, math.pi / 9, 70.0])
+
+
+@pytest.mark.parametrize("pose", [[0.0, 1.2, 70.0], [0.0, 0.0, 125.0], [0.0, 0.0, -5.0],
+                                  [0.0, 0.6, 110.0], [np.nan, 0.1, 70.0]])
+def test_inverse_flags_unreachable(pose: list[float]) -> None:
+    theta, ok = kin.inverse(pose)
+    assert not ok
+    assert not kin.reachable(pose)
+    assert theta.shape == (3,)
+
+
+def test_out_of_limit_root_is_unreachable_but_finite() -> None:
+    # level pose above l·sin(7π/18) = 122.16 mm but below l: a real root beyond the limit
+    theta, ok = kin.inverse([0.0, 0.0, 125.0])
+    assert not ok and np.all(np.isfinite(theta)) and np.all(theta > TH_MAX)
+
+
+def test_signed_tilt_equals_opposite_azimuth() -> None:
+    a = np.array([0.3, -0.2, 70.0])
+    b = np.array([0.3 + math.pi, 0.2, 70.0])
+    assert np.allclose(kin.inverse(a)[0], kin.inverse(b)[0])
+    assert kin.alpha(a, [0, 0, 70], (240, 0)) == pytest.approx(kin.alpha(b, [0, 0, 70], (240, 0)))
+
+
+def test_vectorised_shapes() -> None:
+    pose = np.broadcast_to([0.1, 0.2, 70.0], (4, 5, 3))
+    theta, ok = kin.inverse(pose)
+    assert theta.shape == (4, 5, 3) and ok.shape == (4, 5) and ok.all()
+    assert kin.forward(theta).shape == (4, 5, 3)
+    assert kin.alpha(pose, pose[0, 0], (240, 0)).shape == (4, 5)
+    assert kin.plate_corners(pose).shape == (4, 5, 4, 3)
+
+
+@pytest.mark.parametrize("direction", [0.0, math.pi / 2, math.pi, -math.pi / 2, 0.7])
+@pytest.mark.parametrize("d", [160.0, 240.0, 400.0])
+def test_level_tiles_alpha_is_spacing_minus_edge(d: float, direction: float) -> None:
+    off = (d * math.cos(direction), d * math.sin(direction))
+    level = [0.0, 0.0, 70.0]
+    if direction in (0.0, math.pi / 2, math.pi, -math.pi / 2):
+        assert kin.alpha(level, level, off) == pytest.approx(d - 150.0)
+    else:  # diagonal link: facing edges are parallel but offset, α is the far corner pair
+        assert kin.alpha(level, level, off) > d * abs(math.cos(direction)) - 150.0
+
+
+def test_alpha_of_a_height_step() -> None:
+    assert kin.alpha([0, 0, 40], [0, 0, 70], (240, 0)) == pytest.approx(math.hypot(90, 30))
+
+
+@settings(max_examples=100, deadline=None)
+@given(pose_st, pose_st, st.floats(160.0, 400.0))
+def test_alpha_symmetries(a: tuple, b: tuple, d: float) -> None:
+    pa, pb = np.array(a), np.array(b)
+    ref = float(kin.alpha(pa, pb, (d, 0)))
+    mirror = np.array([-1.0, 1.0, 1.0])  # reflect across the link axis (y → −y)
+    assert float(kin.alpha(pa * mirror, pb * mirror, (d, 0))) == pytest.approx(ref, abs=1e-9)
+    assert float(kin.alpha(pb, pa, (-d, 0))) == pytest.approx(ref, abs=1e-9)
+    quarter = np.array([math.pi / 2, 0.0, 0.0])  # the square plate is 90°-symmetric
+    assert float(kin.alpha(pa + quarter, pb + quarter, (0, d))) == pytest.approx(ref, abs=1e-9)
+    assert ref > 0.0
+
+
+def test_tilting_away_stretches_and_towards_relaxes() -> None:
+    level = [0.0, 0.0, 70.0]
+    away = kin.alpha([math.pi, 0.3, 70.0], level, (240, 0))
+    towards = kin.alpha([0.0, 0.3, 70.0], level, (240, 0))
+    assert away > 90.0 > towards
+
+
+def test_increase_factor() -> None:
+    assert kin.increase_factor(240) == pytest.approx((480 + 150) / 450)
+    assert kin.increase_factor(150) == pytest.approx(1.0)
