@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from tilenode import analysis
@@ -40,6 +40,7 @@ def test_round_trip_over_the_workspace() -> None:
 
 
 @settings(max_examples=200, deadline=None)
+@example((0.0, 0.0, 1.192092896e-07))  # near-flat pose: IK roundoff of ~2e-9 rad below 0
 @given(st.tuples(theta_st, theta_st, theta_st))
 def test_round_trip_property(theta: tuple[float, float, float]) -> None:
     pose = kin.forward(np.array(theta))

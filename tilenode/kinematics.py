@@ -32,6 +32,9 @@ from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
 Array = NDArray[np.float64]
 
 _EPS = 1e-9
+#: Slack (rad) on the leg limits in :func:`inverse`: poses computed by :func:`forward` at
+#: the limits come back up to ~1e-8 rad outside them near the flat pose (r → 0).
+_LIMIT_TOL = 1e-7
 
 
 def _units(geometry: TileGeometry) -> Array:
@@ -99,7 +102,8 @@ def inverse(
     s = (d[..., None] - geometry.base_radius * c) / (a * amp)
     with np.errstate(invalid="ignore"):
         theta = np.arcsin(np.where(np.abs(s) <= 1.0 + _EPS, np.clip(s, -1.0, 1.0), np.nan)) - psi
-    in_limits = (theta >= geometry.theta_min - _EPS) & (theta <= geometry.theta_max + _EPS)
+    in_limits = (theta >= geometry.theta_min - _LIMIT_TOL) & (
+        theta <= geometry.theta_max + _LIMIT_TOL)
     ok = np.all(np.isfinite(theta) & in_limits, axis=-1) & np.all(np.isfinite(p), axis=-1)
     return theta, ok
 
