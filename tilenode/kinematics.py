@@ -123,7 +123,7 @@ def plate_rotation(pose: ArrayLike) -> Array:
     kx, ky = -np.sin(delta), np.cos(delta)
     c, s = np.cos(phi), np.sin(phi)
     v = 1.0 - c
-    rot = np.empty(phi.shape + (3, 3))
+    rot = np.empty((*phi.shape, 3, 3))
     rot[..., 0, 0] = c + kx * kx * v
     rot[..., 0, 1] = kx * ky * v
     rot[..., 0, 2] = ky * s
@@ -208,9 +208,9 @@ def alpha(
     pb = np.asarray(pose_b, dtype=float)
     off = np.asarray(offset, dtype=float)
     shape = np.broadcast_shapes(pa.shape[:-1], pb.shape[:-1], off.shape[:-1])
-    pa = np.broadcast_to(pa, shape + (3,)).reshape(-1, 3)
-    pb = np.broadcast_to(pb, shape + (3,)).reshape(-1, 3)
-    off = np.broadcast_to(off, shape + (2,)).reshape(-1, 2)
+    pa = np.broadcast_to(pa, (*shape, 3)).reshape(-1, 3)
+    pb = np.broadcast_to(pb, (*shape, 3)).reshape(-1, 3)
+    off = np.broadcast_to(off, (*shape, 2)).reshape(-1, 2)
     out = np.empty(pa.shape[0])
     for lo in range(0, pa.shape[0], _CHUNK):
         sl = slice(lo, lo + _CHUNK)

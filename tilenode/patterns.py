@@ -314,7 +314,8 @@ def merge(current: Pattern | None, update: Any, planned_phi: float | None = None
             hint = f"it belongs to kind {other[0]!r}" if other else "unknown parameter"
             raise ParamError(name, upd[name], f"{kind} parameters: {' '.join(cls.SPECS)}", hint)
     base.update(upd)
-    values = {name: spec.check(name, base[name]) for name, spec in cls.SPECS.items() if name in base}
+    values = {name: spec.check(name, base[name])
+              for name, spec in cls.SPECS.items() if name in base}
     pattern = cls(**values)
     check_consistent(pattern)
     return pattern
