@@ -117,12 +117,13 @@ def _summary(res: analysis.PlanResult, links: list[analysis.Link], geometry: Til
 
 
 def _report_infeasible(args: argparse.Namespace, head: dict[str, Any], e: InfeasibleError) -> int:
-    out = dict(head, feasible=False, value=None, reason=e.reason, link=e.link, lmin=e.lmin)
+    reason = e.reason.removeprefix("no feasible value: ")
+    out = dict(head, feasible=False, value=None, reason=reason, link=e.link, lmin=e.lmin)
     if args.json:
         common.emit_json(out)
     else:
         print(f"no feasible {head['field']} for pattern {head['pattern_name']} at "
-              f"D = {head['spacing']:g} mm, L = {head['material']:g} mm: {e.reason} "
+              f"D = {head['spacing']:g} mm, L = {head['material']:g} mm: {reason} "
               f"(at {head['field']} = {head['lower']:g})")
     return 1
 
