@@ -146,3 +146,27 @@ def test_pattern_from_args_plans_presets() -> None:
     assert fixed.phi_max == pytest.approx(math.pi / 18)
     with pytest.raises(ParamError):
         pattern_from_args(p.parse_args(["--pattern", "A"]))
+
+
+def test_sweep_grid_matches_scalar_calls() -> None:
+    import dataclasses
+
+    import numpy as np
+
+    from sim.analysis_cmds.sweep import Axis, sweep_lmin
+    from tilenode import analysis as an
+    from tilenode import patterns as pt
+
+    p = pt.SinePattern(h_max=10.0, f_h=0.5, p_h=1.0)
+    d, ps, fh = np.array([220.0, 300.0]), np.array([0.0, 1.0, 2.0]), np.array([0.5, 1.0])
+    grid = sweep_lmin(p, [Axis("spacing", d), Axis("p_s", ps)], None, 3).lmin
+    looped = sweep_lmin(p, [Axis("f_h", fh), Axis("spacing", d)], None, 3).lmin
+    assert grid.shape == (2, 3) and looped.shape == (2, 2)
+    for i, di in enumerate(d):
+        links = an.chain_links(float(di), 3)
+        for j, v in enumerate(ps):
+            ref = an.link_lmin(dataclasses.replace(p, p_s=float(v)), links).worst
+            assert grid[i, j] == pytest.approx(ref, abs=0.1)
+        for j, v in enumerate(fh):
+            ref = an.link_lmin(dataclasses.replace(p, f_h=float(v)), links).worst
+            assert looped[j, i] == pytest.approx(ref, abs=0.1)
