@@ -40,7 +40,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parse_assignments(items: list[str]) -> dict[str, Any]:
-    """``["f_s=0.5", "preset=B"]`` → ``{"f_s": 0.5, "preset": "B"}`` (values as JSON if they parse)."""
+    """``["f_s=0.5", "preset=B"]`` → ``{"f_s": 0.5, "preset": "B"}``.
+
+    Values are JSON where they parse, angles such as ``pi/2`` next, else strings.
+    """
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")

@@ -114,7 +114,7 @@ def status_table(states: dict[int, dict[str, Any]]) -> str:
         margin = st.get("margin")
         t = st.get("t")
         lines.append(
-            f"{tid:>3} {str(tuple(st.get('index', ()))):>6} {st.get('mode', '?'):>9} "
+            f"{tid:>3} {tuple(st.get('index', ()))!s:>6} {st.get('mode', '?'):>9} "
             f"{st.get('version', 0):>4} {t if t is not None else float('nan'):>8.2f} "
             f"{cmd[1]:>7.3f} {cmd[2]:>6.1f} "
             f"{margin if margin is not None else float('nan'):>8.1f} "

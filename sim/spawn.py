@@ -121,7 +121,8 @@ class ArrayProcesses:
     def alive(self) -> dict[int, bool]:
         return {tid: p.poll() is None for tid, p in self.agents.items()}
 
-    def stop_tile(self, tile_id: int, sig: int = signal.SIGTERM, timeout: float = 8.0) -> int | None:
+    def stop_tile(self, tile_id: int, sig: int = signal.SIGTERM,
+                  timeout: float = 8.0) -> int | None:
         proc = self.agents.get(tile_id)
         if proc is None:
             return None

@@ -48,7 +48,7 @@ def _wait_version(mon: Monitor, version: int, timeout: float = 15.0) -> bool:
 
 
 def test_put_f_s_applies_on_every_tile_at_apply_at_in_phase(array) -> None:
-    procs, mon = array
+    _procs, mon = array
     v0 = max(s["version"] for s in mon.snapshot().values())
     mon.put(mon.keys.pattern_set, json.dumps({"f_s": 0.5}).encode())
     assert _wait_version(mon, v0 + 1), mon.errors

@@ -97,7 +97,8 @@ class MotorModel:
                                 -cfg.max_speed, cfg.max_speed)
             verr = v_set - self.speed
             self._vel_i = np.clip(self._vel_i + verr * h, -1.0, 1.0)
-            acc = np.clip(cfg.vel_kp * verr + cfg.vel_ki * self._vel_i, -cfg.max_accel, cfg.max_accel)
+            acc = np.clip(cfg.vel_kp * verr + cfg.vel_ki * self._vel_i,
+                          -cfg.max_accel, cfg.max_accel)
             self.speed = np.clip(self.speed + acc * h, -cfg.max_speed, cfg.max_speed)
             self.theta = self.theta + self.speed * h
             low = self.theta < g.theta_min
