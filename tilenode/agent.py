@@ -177,22 +177,23 @@ class Agent:
         offset = self.sync.advance(now)
         t = None if offset is None else now + offset
         leg = self.backend.read()
+        meas = kin.forward(leg.theta, self.config.geometry)
         self._check_health(now, leg)
         if t is None:
-            self._publish(now, None, leg, None)
+            self._publish(now, None, leg, None, meas)
             return
         if self.config.auto_arm and not self._auto_armed and self._can_arm()[0]:
             self._auto_armed = True
             self.controller.mode = "inactive"
             self.controller.arm(t, leg.theta)
-        res = self.controller.tick(t, dt, leg.theta, self._live_neighbours())
+        res = self.controller.tick(t, dt, leg.theta, self._live_neighbours(), meas)
         if res.theta is not None:
             self.backend.command(res.theta)
         else:
             self.backend.hold()
         self.stats["ticks"] += 1
-        self._share(t + dt, res.next_pose, now)
-        self._publish(now, t, leg, res)
+        self._share(t + dt, res.next_pose, meas)
+        self._publish(now, t, leg, res, meas)
 
     def _live_neighbours(self) -> dict[str, Neighbour]:
         return {d: nb for d, nb in self.neighbours.items() if d in self.links}
@@ -314,9 +315,8 @@ class Agent:
                     self.neighbours[d].alive = False
 
     # ----- publishing ---------------------------------------------------
-    def _share(self, t_next: float, next_pose: np.ndarray, now: float) -> None:
+    def _share(self, t_next: float, next_pose: np.ndarray, meas: np.ndarray) -> None:
         self._hb += 1
-        meas = kin.forward(self.backend.read().theta, self.config.geometry)
         payload = codec.encode({
             "id": self.config.tile_id, "index": list(self.config.index), "t": t_next,
             "next": _list(next_pose), "meas": _list(meas), "mode": self.controller.mode,
@@ -325,7 +325,8 @@ class Agent:
         for d in self.links:
             self._pubs[d].put(payload)
 
-    def _publish(self, now: float, t: float | None, leg: LegState, res: Any) -> None:
+    def _publish(self, now: float, t: float | None, leg: LegState, res: Any,
+                 meas: np.ndarray) -> None:
         c = self.controller
         margins = [self.links[d].material - a for d, a in (res.alpha if res else {}).items()
                    if d in self.links]
@@ -333,7 +334,7 @@ class Agent:
             "id": self.config.tile_id, "index": list(self.config.index), "t": t, "mono": now,
             "version": c.current.version if c.current else 0, "mode": c.mode,
             "cmd": _list(res.cmd) if res is not None and res.cmd is not None else None,
-            "meas": _list(kin.forward(leg.theta, self.config.geometry)),
+            "meas": _list(meas),
             "theta": _list(leg.theta), "speed": _list(leg.speed),
             "alpha": res.alpha if res else {},
             "material": {d: s.material for d, s in self.links.items()},
@@ -349,7 +350,9 @@ class Agent:
 
     def _publish_final(self, reason: str) -> None:
         self.controller.reason = reason
-        self._publish(self.clock(), self.sync.array_time(self.clock()), self.backend.read(), None)
+        leg = self.backend.read()
+        self._publish(self.clock(), self.sync.array_time(self.clock()), leg, None,
+                      kin.forward(leg.theta, self.config.geometry))
 
 
 def _versioned(data: dict[str, Any]) -> Versioned:

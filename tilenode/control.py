@@ -104,6 +104,7 @@ class Controller:
         self._arm_duration = 0.0
         self._resting = False
         self.armed = False
+        self._k_cache: dict[int, float] = {}
 
     # ----- inputs -------------------------------------------------------
     def offer_pattern(self, v: Versioned) -> bool:
@@ -176,17 +177,24 @@ class Controller:
         return self._k(self.current) if self.current else 0.0
 
     def _k(self, v: Versioned) -> float:
-        return float(phase_index(self.index, float(v.pattern.delta)))
+        k = self._k_cache.get(v.version)
+        if k is None:
+            k = self._k_cache[v.version] = float(phase_index(self.index, float(v.pattern.delta)))
+        return k
 
     def _pose_of(self, v: Versioned, t: float) -> Array:
         return v.pattern.pose(t, self._k(v))
 
     def tick(self, t: float, dt: float, theta_meas: Array, neighbours: dict[str, Neighbour],
-             ) -> TickResult:
-        """One control step at array time ``t`` (s) with period ``dt`` (s)."""
+             meas_pose: Array | None = None) -> TickResult:
+        """One control step at array time ``t`` (s) with period ``dt`` (s).
+
+        ``meas_pose`` is forward(theta_meas) if the caller has it already.
+        """
         target = self.pattern_pose(t)
         version = self.current.version if self.current else 0
-        meas_pose = kin.forward(theta_meas, self.geometry)
+        if meas_pose is None:
+            meas_pose = kin.forward(theta_meas, self.geometry)
         if self.mode == STARTING and target is not None:
             self.mode = INACTIVE
             self.reason = "not armed"
@@ -268,31 +276,36 @@ class Controller:
         """First candidate pose that keeps α ≤ L + tol on every link against both the
         neighbour's shared next pose and its current pose."""
         dirs = [d for d in neighbours if d in self.links]
-        cands = [pose]
-        for s in self.config.tilt_steps:
-            cands.append(np.array([pose[0], pose[1] * s, pose[2]]))
-        if self.cmd is not None:
-            cands.append(self.cmd)
         if not dirs:
             return pose, {}, ""
-        c = np.stack(cands)[:, None, None, :]  # (C, N, 2, 3)
+        # an active neighbour will be at its shared next pose; any other may still be anywhere
+        # between its current pose and that
         others = np.stack([np.stack([neighbours[d].next_pose, neighbours[d].pose]) for d in dirs])
-        offs = np.array([self.links[d].offset for d in dirs])[None, :, None, :]
-        g = self.geometry
-        a = kin.alpha(c, others[None], offs, g.plate_edge, g.plate_height)  # (C, N, 2)
+        offs = np.array([self.links[d].offset for d in dirs])
         limit = np.array([self.links[d].material for d in dirs]) + self.config.tolerance
-        worst = a.max(axis=-1)  # (C, N)
-        ok = np.all(worst <= limit[None, :] + 1e-9, axis=-1)
-        alphas0 = {d: float(worst[0, i]) for i, d in enumerate(dirs)}
-        if ok[0]:
-            return cands[0], alphas0, ""
-        bad = [d for i, d in enumerate(dirs) if worst[0, i] > limit[i]]
+        g = self.geometry
+
+        def worst_alpha(cands: Array) -> Array:  # (C, 3) → worst α per link (C, N)
+            a = kin.alpha(cands[:, None, None, :], others[None], offs[None, :, None, :],
+                          g.plate_edge, g.plate_height)
+            return a.max(axis=-1)
+
+        first = worst_alpha(pose[None, :])[0]
+        alphas0 = {d: float(first[i]) for i, d in enumerate(dirs)}
+        if np.all(first <= limit + 1e-9):
+            return pose, alphas0, ""
+        bad = [d for i, d in enumerate(dirs) if first[i] > limit[i]]
         why = f"alpha > L on {','.join(bad)}"
-        for ci in range(1, len(cands)):
+        cands = [np.array([pose[0], pose[1] * s, pose[2]]) for s in self.config.tilt_steps]
+        if self.cmd is not None:
+            cands.append(self.cmd)
+        worst = worst_alpha(np.stack(cands))
+        ok = np.all(worst <= limit[None, :] + 1e-9, axis=-1)
+        for ci, cand in enumerate(cands):
             if ok[ci]:
                 kind = "holding last safe pose" if ci == len(cands) - 1 and self.cmd is not None \
                     else "tilt reduced"
-                return cands[ci], {d: float(worst[ci, i]) for i, d in enumerate(dirs)}, \
+                return cand, {d: float(worst[ci, i]) for i, d in enumerate(dirs)}, \
                     f"{why}: {kind}"
         return None, alphas0, f"{why}: no safe pose, holding"
 

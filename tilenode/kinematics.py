@@ -24,6 +24,8 @@ Pose convention ``(δ, φ, r)`` (rad, rad, mm):
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -37,9 +39,12 @@ _EPS = 1e-9
 _LIMIT_TOL = 1e-7
 
 
+@functools.lru_cache(maxsize=16)
 def _units(geometry: TileGeometry) -> Array:
     az = np.asarray(geometry.leg_azimuths, dtype=float)
-    return np.stack([np.cos(az), np.sin(az), np.zeros(3)], axis=-1)  # (3 legs, xyz)
+    u = np.stack([np.cos(az), np.sin(az), np.zeros(3)], axis=-1)  # (3 legs, xyz)
+    u.setflags(write=False)
+    return u
 
 
 def joints(theta: ArrayLike, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Array:
@@ -50,8 +55,9 @@ def joints(theta: ArrayLike, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Array
     th = np.asarray(theta, dtype=float)
     a = geometry.half_leg
     u = _units(geometry)
-    radial = (geometry.base_radius + a * np.cos(th))[..., None] * u
-    return radial + (a * np.sin(th))[..., None] * np.array([0.0, 0.0, 1.0])
+    out = (geometry.base_radius + a * np.cos(th))[..., None] * u
+    out[..., 2] = a * np.sin(th)
+    return out
 
 
 def forward(theta: ArrayLike, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Array:
@@ -60,14 +66,21 @@ def forward(theta: ArrayLike, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Arra
     φ is the plate tilt (≥ 0), δ its azimuth in (−π, π] (0 when level), r in mm.
     """
     j = joints(theta, geometry)
-    normal = np.cross(j[..., 1, :] - j[..., 0, :], j[..., 2, :] - j[..., 0, :])
-    normal = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
-    normal = np.where(normal[..., 2:3] < 0, -normal, normal)
-    d = np.einsum("...i,...i->...", normal, j[..., 0, :])
-    beta = np.arccos(np.clip(normal[..., 2], -1.0, 1.0))
-    horiz = np.hypot(normal[..., 0], normal[..., 1])
-    delta = np.where(horiz > _EPS, np.arctan2(normal[..., 1], normal[..., 0]), 0.0)
-    return np.stack([delta, 2.0 * beta, 2.0 * d], axis=-1)
+    e1 = j[..., 1, :] - j[..., 0, :]
+    e2 = j[..., 2, :] - j[..., 0, :]
+    # component-wise cross product: np.cross costs more than the maths for one pose
+    nx = e1[..., 1] * e2[..., 2] - e1[..., 2] * e2[..., 1]
+    ny = e1[..., 2] * e2[..., 0] - e1[..., 0] * e2[..., 2]
+    nz = e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+    norm = np.sqrt(nx * nx + ny * ny + nz * nz)
+    norm = np.where(nz < 0, -norm, norm)
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    j0 = j[..., 0, :]
+    out = np.empty(nz.shape + (3,))
+    out[..., 2] = 2.0 * (nx * j0[..., 0] + ny * j0[..., 1] + nz * j0[..., 2])
+    out[..., 1] = 2.0 * np.arccos(np.clip(nz, -1.0, 1.0))
+    out[..., 0] = np.where(np.hypot(nx, ny) > _EPS, np.arctan2(ny, nx), 0.0)
+    return out
 
 
 def mirror_normal(pose: ArrayLike) -> Array:
@@ -146,6 +159,7 @@ def plate_centre(pose: ArrayLike) -> Array:
 _CORNER_SIGNS = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype=float)
 # Edges as corner pairs: south (y−), east (x+), north (y+), west (x−).
 _EDGES = np.array([[0, 1], [1, 3], [2, 3], [0, 2]])
+_CORNER_MIX = np.concatenate([_CORNER_SIGNS, np.ones((4, 1))], axis=1)  # (sx, sy, 1)
 
 
 def plate_corners(pose: ArrayLike, edge: float = 150.0, height: float = 0.0) -> Array:
@@ -162,14 +176,18 @@ def plate_corners(pose: ArrayLike, edge: float = 150.0, height: float = 0.0) -> 
     half = edge / 2.0
     sh, ch = np.sin(phi / 2.0), np.cos(phi / 2.0)
     # columns of plate_rotation: x axis, y axis, normal (k = (−sin δ, cos δ, 0))
-    xa = np.stack([c + sd * sd * v, -sd * cd * v, -cd * s], axis=-1) * half
-    ya = np.stack([-sd * cd * v, c + cd * cd * v, -sd * s], axis=-1) * half
-    centre = np.stack([r * sh * cd, r * sh * sd, r * ch], axis=-1)
-    if height:
-        centre = centre + height * np.stack([s * cd, s * sd, c], axis=-1)
-    sx = _CORNER_SIGNS[:, 0:1]
-    sy = _CORNER_SIGNS[:, 1:2]
-    return centre[..., None, :] + sx * xa[..., None, :] + sy * ya[..., None, :]
+    vecs = np.empty(phi.shape + (3, 3))  # rows: plate x axis, plate y axis, centre
+    vecs[..., 0, 0] = (c + sd * sd * v) * half
+    vecs[..., 0, 1] = -sd * cd * v * half
+    vecs[..., 0, 2] = -cd * s * half
+    vecs[..., 1, 0] = vecs[..., 0, 1]
+    vecs[..., 1, 1] = (c + cd * cd * v) * half
+    vecs[..., 1, 2] = -sd * s * half
+    vecs[..., 2, 0] = (r * sh + height * s) * cd
+    vecs[..., 2, 1] = (r * sh + height * s) * sd
+    vecs[..., 2, 2] = r * ch + height * c
+    # corners = centre ± x axis ± y axis, as one small matrix product
+    return np.einsum("cj,...jk->...ck", _CORNER_MIX, vecs)
 
 
 def _matchings() -> tuple[NDArray[np.intp], NDArray[np.intp]]:
