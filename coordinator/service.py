@@ -98,13 +98,18 @@ class Coordinator:
     def _on_query(self, query: Any) -> None:
         # runs on a Zenoh thread; replying is non-blocking
         if self.book.active is not None:
-            query.reply(self.keys.pattern, codec.encode(self.book.active.to_dict()))
+            query.reply(self.keys.pattern, self.pattern_message())
 
     async def _clock_task(self, stop: asyncio.Event) -> None:
         period = 1.0 / self.config.clock_hz
         nxt = self.clock()
+        republish = nxt + 1.0
         while not stop.is_set():
             self._seq += 1
+            if self.clock() >= republish:
+                # reconnected or late tiles get the pattern without having to ask
+                republish += 1.0
+                self._put_pattern()
             self._clock_pub.put(codec.encode({
                 "t": self.array_time(), "seq": self._seq, "rate": self.config.clock_hz,
                 "epoch": self.epoch, "version": self.book.active.version if self.book.active
@@ -153,9 +158,14 @@ class Coordinator:
         self._put_pattern()
         return True
 
+    def pattern_message(self) -> bytes:
+        """The active pattern as published on ``<prefix>/pattern`` (with this epoch)."""
+        assert self.book.active is not None
+        return codec.encode({**self.book.active.to_dict(), "epoch": self.epoch})
+
     def _put_pattern(self) -> None:
         if self.book.active is not None:
-            self._pattern_pub.put(codec.encode(self.book.active.to_dict()))
+            self._pattern_pub.put(self.pattern_message())
 
     def _on_alive(self, key: str, kind: str) -> None:
         tile = key.split("/")[-2]

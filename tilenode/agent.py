@@ -74,6 +74,7 @@ class Agent:
         self._hb = 0
         self._auto_armed = False
         self._last_error = ""
+        self._pattern_epoch: object = None
         self._session: Any = None
         self._pubs: dict[str, Any] = {}
 
@@ -242,6 +243,11 @@ class Agent:
             if msg.key == k.clock:
                 self._on_clock(data, msg.received)
             elif msg.key == k.pattern:
+                epoch = data.get("epoch")
+                if epoch is not None and epoch != self._pattern_epoch:
+                    if self._pattern_epoch is not None:
+                        self.controller.reset_patterns()
+                    self._pattern_epoch = epoch
                 self.controller.offer_pattern(_versioned(data))
             elif msg.key in (k.arm, k.tile_cmd(self.config.tile_id)):
                 self._on_command(data, now)
@@ -336,10 +342,12 @@ class Agent:
             "cmd": _list(res.cmd) if res is not None and res.cmd is not None else None,
             "meas": _list(meas),
             "theta": _list(leg.theta), "speed": _list(leg.speed),
+            "theta_cmd": _list(c.theta_cmd) if c.theta_cmd is not None and res is not None
+            and res.theta is not None else None,
             "alpha": res.alpha if res else {},
             "material": {d: s.material for d, s in self.links.items()},
             "margin": min(margins) if margins else None,
-            "reason": c.reason or self._last_error, "lateness": self.lateness,
+            "reason": c.reason, "error": self._last_error, "lateness": self.lateness,
             "offset": self.sync.offset, "offset_err": _finite_or_none(self.sync.uncertainty()),
             "faults": list(leg.faults), "counters": {**leg.counters, **self.stats},
             "backend": self.backend.name, "rate": self.config.control.rate_hz,
@@ -359,8 +367,7 @@ def _versioned(data: dict[str, Any]) -> Versioned:
     version, apply_at = data.get("version"), data.get("apply_at")
     if not isinstance(version, int) or not codec.finite(apply_at):
         raise ParamError("pattern", data, "version (int) and apply_at (s)")
-    params = {k: v for k, v in data.items() if k not in ("version", "apply_at", "previous",
-                                                         "blend")}
+    params = {k: v for k, v in data.items() if k not in ("version", "apply_at", "epoch")}
     return Versioned(version, float(apply_at), from_dict(params))
 
 

@@ -107,6 +107,13 @@ class Controller:
         self._k_cache: dict[int, float] = {}
 
     # ----- inputs -------------------------------------------------------
+    def reset_patterns(self) -> None:
+        """Forget every pattern (a new coordinator epoch restarted array time and versions)."""
+        self.current, self.previous, self.pending = None, None, []
+        self._k_cache.clear()
+        if self.mode == ACTIVE:
+            self.enter_hold("coordinator restarted")
+
     def offer_pattern(self, v: Versioned) -> bool:
         """A pattern message arrived; returns True if it is new."""
         known = max([p.version for p in self.pending] + [self.current.version if self.current

@@ -76,7 +76,7 @@ def forward(theta: ArrayLike, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Arra
     norm = np.where(nz < 0, -norm, norm)
     nx, ny, nz = nx / norm, ny / norm, nz / norm
     j0 = j[..., 0, :]
-    out = np.empty(nz.shape + (3,))
+    out = np.empty((*nz.shape, 3))
     out[..., 2] = 2.0 * (nx * j0[..., 0] + ny * j0[..., 1] + nz * j0[..., 2])
     out[..., 1] = 2.0 * np.arccos(np.clip(nz, -1.0, 1.0))
     out[..., 0] = np.where(np.hypot(nx, ny) > _EPS, np.arctan2(ny, nx), 0.0)
@@ -176,7 +176,7 @@ def plate_corners(pose: ArrayLike, edge: float = 150.0, height: float = 0.0) -> 
     half = edge / 2.0
     sh, ch = np.sin(phi / 2.0), np.cos(phi / 2.0)
     # columns of plate_rotation: x axis, y axis, normal (k = (−sin δ, cos δ, 0))
-    vecs = np.empty(phi.shape + (3, 3))  # rows: plate x axis, plate y axis, centre
+    vecs = np.empty((*phi.shape, 3, 3))  # rows: plate x axis, plate y axis, centre
     vecs[..., 0, 0] = (c + sd * sd * v) * half
     vecs[..., 0, 1] = -sd * cd * v * half
     vecs[..., 0, 2] = -cd * s * half
