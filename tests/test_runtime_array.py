@@ -9,7 +9,7 @@ import pytest
 
 from sim.monitor import Monitor
 from sim.spawn import ArrayProcesses, SpawnConfig
-from tilenode.patterns import from_dict, phase_index
+from tilenode.patterns import Versioned, phase_index
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -18,8 +18,8 @@ INITIAL = json.dumps({"preset": "A", "phi_max": 0.08})
 
 
 def _pattern(msg: dict) -> tuple[int, float, object]:
-    params = {k: v for k, v in msg.items() if k not in ("version", "apply_at")}
-    return msg["version"], msg["apply_at"], from_dict(params)
+    v = Versioned.from_dict(msg)
+    return v.version, v.apply_at, v.pattern
 
 
 @pytest.fixture(scope="module")
@@ -102,7 +102,8 @@ def test_bad_puts_are_rejected_with_a_clear_error_and_change_nothing(array) -> N
         assert err["field"] == field, (payload, err)
         assert err["message"] and err["allowed"], err
         assert err["version"] == before
-    assert len(mon.patterns) == patterns_before
+    # the pattern is re-published once a second: only ever the same version
+    assert {p["version"] for p in mon.patterns[patterns_before:]} <= {before}
     assert all(procs.alive().values())
     assert procs.coordinator is not None and procs.coordinator.poll() is None
     assert all(s["version"] == before for s in mon.snapshot().values())

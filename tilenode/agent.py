@@ -28,7 +28,7 @@ from tilenode.control import ACTIVE, FAULT, HOLD, ControlConfig, Controller, Nei
 from tilenode.errors import ParamError
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.keys import Keys
-from tilenode.patterns import Versioned, from_dict
+from tilenode.patterns import Versioned
 from tilenode.scheduler import Deadlines
 from tilenode.zconfig import ZenohOptions
 from tilenode.zsession import close_session, open_session
@@ -248,7 +248,7 @@ class Agent:
                     if self._pattern_epoch is not None:
                         self.controller.reset_patterns()
                     self._pattern_epoch = epoch
-                self.controller.offer_pattern(_versioned(data))
+                self.controller.offer_pattern(Versioned.from_dict(data))
             elif msg.key in (k.arm, k.tile_cmd(self.config.tile_id)):
                 self._on_command(data, now)
             else:
@@ -361,14 +361,6 @@ class Agent:
         leg = self.backend.read()
         self._publish(self.clock(), self.sync.array_time(self.clock()), leg, None,
                       kin.forward(leg.theta, self.config.geometry))
-
-
-def _versioned(data: dict[str, Any]) -> Versioned:
-    version, apply_at = data.get("version"), data.get("apply_at")
-    if not isinstance(version, int) or not codec.finite(apply_at):
-        raise ParamError("pattern", data, "version (int) and apply_at (s)")
-    params = {k: v for k, v in data.items() if k not in ("version", "apply_at", "epoch")}
-    return Versioned(version, float(apply_at), from_dict(params))
 
 
 def _pose(v: Any) -> np.ndarray:

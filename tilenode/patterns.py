@@ -349,3 +349,19 @@ class Versioned:
         d = to_dict(self.pattern)
         d.update(version=self.version, apply_at=self.apply_at)
         return d
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Versioned:
+        """Parse a ``<prefix>/pattern`` message (``epoch`` and other envelope keys ignored)."""
+        version, apply_at = data.get("version"), data.get("apply_at")
+        if isinstance(version, bool) or not isinstance(version, int) or isinstance(
+                apply_at, bool) or not isinstance(apply_at, (int, float)) or not math.isfinite(
+                apply_at):
+            raise ParamError("pattern", {k: data.get(k) for k in ("version", "apply_at")},
+                             "an int version and a finite apply_at in s")
+        params = {k: v for k, v in data.items() if k not in _ENVELOPE}
+        return cls(version, float(apply_at), from_dict(params))
+
+
+#: Keys of a pattern message that are not pattern parameters.
+_ENVELOPE = ("version", "apply_at", "epoch")
