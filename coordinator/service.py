@@ -86,8 +86,9 @@ class Coordinator:
             k.clock, congestion_control=zenoh.CongestionControl.DROP, express=True)
         self._pattern_pub = session.declare_publisher(k.pattern, congestion_control=block)
         self._error_pub = session.declare_publisher(k.pattern_error, congestion_control=block)
+        self._roster_pub = session.declare_publisher(k.roster, congestion_control=block)
         self._decl = [
-            self._clock_pub, self._pattern_pub, self._error_pub,
+            self._clock_pub, self._pattern_pub, self._error_pub, self._roster_pub,
             session.declare_subscriber(k.pattern_set, inbox.callback),
             session.declare_queryable(k.pattern, self._on_query),
             session.liveliness().declare_subscriber(f"{k.prefix}/tile/*/alive", inbox.callback,
@@ -110,6 +111,7 @@ class Coordinator:
                 # reconnected or late tiles get the pattern without having to ask
                 republish += 1.0
                 self._put_pattern()
+                self._put_roster()
             self._clock_pub.put(codec.encode({
                 "t": self.array_time(), "seq": self._seq, "rate": self.config.clock_hz,
                 "epoch": self.epoch, "version": self.book.active.version if self.book.active
@@ -176,3 +178,12 @@ class Coordinator:
         else:
             self.tiles_up.discard(tile)
             log.warning("tile %s down", tile)
+        self._put_roster(event=f"tile {tile} {'up' if kind == 'put' else 'down'}")
+
+    def _put_roster(self, event: str = "") -> None:
+        """Publish which tiles are up (``<prefix>/coordinator/roster``)."""
+        if getattr(self, "_roster_pub", None) is None:
+            return
+        self._roster_pub.put(codec.encode({
+            "up": sorted(self.tiles_up, key=lambda x: (len(x), x)), "event": event,
+            "t": self.array_time()}))

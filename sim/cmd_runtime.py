@@ -22,6 +22,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     dp.add_argument("--change", default='{"preset": "B"}',
                     help="JSON update put on <prefix>/pattern/set half-way")
     dp.set_defaults(func=_demo)
+    rp = sub.add_parser("router", help="run a plain Zenoh router (e.g. one per host)")
+    rp.add_argument("--listen", action="append", required=True, metavar="ENDPOINT")
+    rp.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                    help="other routers to connect to")
+    rp.add_argument("--zenoh-config", default=None, metavar="FILE")
+    rp.set_defaults(func=_router)
+
+
+def _router(args: argparse.Namespace) -> int:
+    """Serve as a Zenoh router until SIGINT/SIGTERM."""
+    from tilenode.cli_util import run_async
+    from tilenode.zconfig import ZenohOptions
+    from tilenode.zsession import close_session, open_session
+
+    opts = ZenohOptions(mode="router", connect=tuple(args.connect), listen=tuple(args.listen),
+                        config_file=args.zenoh_config)
+
+    async def main(stop):
+        session = await open_session(opts, stop)
+        print(f"router listening on {', '.join(args.listen)}", flush=True)
+        await stop.wait()
+        await close_session(session)
+        return 0
+
+    return run_async(main)
 
 
 def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:

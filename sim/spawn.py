@@ -42,6 +42,7 @@ class SpawnConfig:
     tile_args: tuple[str, ...] = ()
     coordinator_args: tuple[str, ...] = ()
     log_dir: str | None = None
+    router: bool = False  # a separate router process; the coordinator becomes its client
     env: dict[str, str] = field(default_factory=dict)
 
 
@@ -54,6 +55,7 @@ class ArrayProcesses:
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.tiles = grid_tiles(*parse_grid(config.grid))
         self.coordinator: subprocess.Popen[bytes] | None = None
+        self.router: subprocess.Popen[bytes] | None = None
         self.agents: dict[int, subprocess.Popen[bytes]] = {}
         self._logdir = Path(config.log_dir or tempfile.mkdtemp(prefix="dms-spawn-"))
 
@@ -78,12 +80,19 @@ class ArrayProcesses:
         return ["--spacing", str(c.spacing), "--material", str(c.material), "--grid", c.grid,
                 "--prefix", c.prefix]
 
+    def start_router(self) -> None:
+        self.router = self._popen("router", ["-m", "sim", "router", "--listen", self.endpoint])
+        self._wait_listening(10.0, self.router, "router")
+
     def start_coordinator(self) -> None:
         c = self.config
+        where = ["--mode", "client", "--connect", self.endpoint] if c.router else \
+            ["--listen", self.endpoint]
         self.coordinator = self._popen("coordinator", [
-            "-m", "coordinator", "--listen", self.endpoint, "--pattern", c.pattern,
+            "-m", "coordinator", *where, "--pattern", c.pattern,
             *self.geometry_args(), *c.coordinator_args])
-        self._wait_listening(10.0)
+        if not c.router:
+            self._wait_listening(10.0, self.coordinator, "coordinator")
 
     def start_tile(self, tile_id: int) -> subprocess.Popen[bytes]:
         c = self.config
@@ -96,15 +105,18 @@ class ArrayProcesses:
         return proc
 
     def start(self) -> None:
+        if self.config.router:
+            self.start_router()
         self.start_coordinator()
         for tid in self.tiles:
             self.start_tile(tid)
 
-    def _wait_listening(self, timeout: float) -> None:
+    def _wait_listening(self, timeout: float, proc: subprocess.Popen[bytes] | None,
+                        name: str) -> None:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            if self.coordinator is not None and self.coordinator.poll() is not None:
-                raise RuntimeError("coordinator exited: " + self.log("coordinator")[-2000:])
+            if proc is not None and proc.poll() is not None:
+                raise RuntimeError(f"{name} exited: " + self.log(name)[-2000:])
             try:
                 with socket.create_connection(("127.0.0.1", self.port), timeout=0.2):
                     return
@@ -139,10 +151,11 @@ class ArrayProcesses:
         end = time.monotonic() + timeout
         for tid, p in self.agents.items():
             codes[f"tile{tid}"] = _wait(p, max(0.1, end - time.monotonic()))
-        if self.coordinator is not None:
-            if self.coordinator.poll() is None:
-                self.coordinator.send_signal(signal.SIGTERM)
-            codes["coordinator"] = _wait(self.coordinator, 5.0)
+        for name, proc in (("coordinator", self.coordinator), ("router", self.router)):
+            if proc is not None:
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGTERM)
+                codes[name] = _wait(proc, 5.0)
         return codes
 
 

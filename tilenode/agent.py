@@ -35,6 +35,9 @@ from tilenode.zsession import close_session, open_session
 
 log = logging.getLogger(__name__)
 
+#: s of uninterrupted heartbeats from a neighbour before a tile arms next to it
+STEADY = 0.3
+
 
 @dataclass(frozen=True)
 class AgentConfig:
@@ -51,6 +54,32 @@ class AgentConfig:
     neighbour_timeout: float = 0.12  # s without a link message → neighbour lost
     overrun_limit: int = 3  # consecutive overruns → hold
     shutdown_ramp: float = 3.0  # s allowed for the ramp to rest on SIGTERM
+    faults: FaultInjection = field(default_factory=lambda: FaultInjection())
+
+
+@dataclass(frozen=True)
+class FaultInjection:
+    """Test options that make a real agent misbehave (all off by default).
+
+    ``stall``: block the control loop (not Zenoh's threads) for ``stall`` s,
+    ``stall_count`` times ``stall_every`` s apart, from ``stall_at`` s after start.
+    ``clock_offset`` (s) and ``clock_drift`` (ppm) skew this agent's monotonic clock,
+    as if it ran on another host.
+    """
+
+    stall: float = 0.0
+    stall_at: float = 0.0
+    stall_count: int = 1
+    stall_every: float = 0.5
+    clock_offset: float = 0.0
+    clock_drift: float = 0.0
+
+    def clock(self, base: Callable[[], float]) -> Callable[[], float]:
+        if not (self.clock_offset or self.clock_drift):
+            return base
+        t0 = base()
+        scale = 1.0 + self.clock_drift * 1e-6
+        return lambda: t0 + (base() - t0) * scale + self.clock_offset
 
 
 class Agent:
@@ -60,8 +89,10 @@ class Agent:
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.config = config
         self.backend = backend
-        self.clock = clock
+        self.clock = config.faults.clock(clock)
         self.keys = Keys(config.zenoh.prefix)
+        self._stalls_left = config.faults.stall_count if config.faults.stall > 0 else 0
+        self._next_stall = self.clock() + config.faults.stall_at
         self.links: dict[str, LinkSpec] = config.array.links_of(config.index)
         self.expected = set(config.array.links_of(config.index, known_only=True)) if \
             config.array.tiles else set()
@@ -75,6 +106,9 @@ class Agent:
         self._auto_armed = False
         self._last_error = ""
         self._pattern_epoch: object = None
+        self._clock_lost = False
+        self._last_now: float | None = None
+        self._steady_since: dict[str, float] = {}
         self._session: Any = None
         self._pubs: dict[str, Any] = {}
 
@@ -173,6 +207,11 @@ class Agent:
     # ----- one tick -----------------------------------------------------
     def step(self, now: float, dt: float, messages: list[Message]) -> None:
         """Handle messages and run one control tick at local monotonic ``now``."""
+        if self._stalls_left and now >= self._next_stall:
+            self._stalls_left -= 1
+            self._next_stall = now + self.config.faults.stall_every
+            self.stats["stalls_injected"] = self.stats.get("stalls_injected", 0) + 1
+            time.sleep(self.config.faults.stall)  # injected fault: block the control loop
         for msg in messages:
             self._handle(msg, now)
         offset = self.sync.advance(now)
@@ -183,11 +222,16 @@ class Agent:
         if t is None:
             self._publish(now, None, leg, None, meas)
             return
-        if self.config.auto_arm and not self._auto_armed and self._can_arm()[0]:
+        if self.config.auto_arm and not self._auto_armed and self._can_arm(now)[0]:
             self._auto_armed = True
             self.controller.mode = "inactive"
             self.controller.arm(t, leg.theta)
-        res = self.controller.tick(t, dt, leg.theta, self._live_neighbours(), meas)
+        # the legs had the real time since the last tick to move (bounded: a long stall
+        # does not license a big step)
+        dt_eff = dt if self._last_now is None else min(max(now - self._last_now, 0.25 * dt),
+                                                       3 * dt)
+        self._last_now = now
+        res = self.controller.tick(t, dt_eff, leg.theta, self._live_neighbours(), meas)
         if res.theta is not None:
             self.backend.command(res.theta)
         else:
@@ -199,10 +243,17 @@ class Agent:
     def _live_neighbours(self) -> dict[str, Neighbour]:
         return {d: nb for d, nb in self.neighbours.items() if d in self.links}
 
-    def _can_arm(self) -> tuple[bool, str]:
+    def _can_arm(self, now: float | None = None) -> tuple[bool, str]:
+        now = self.clock() if now is None else now
         missing = [d for d in self.expected if not self._nb_alive.get(d)]
         if missing:
             return False, "waiting for neighbour " + ",".join(sorted(missing))
+        # a neighbour that just started may still stall while it warms up: wait for a
+        # steady heartbeat before moving next to it
+        unsteady = [d for d in set(self.expected) | set(self.neighbours)
+                    if now - self._steady_since.get(d, now) < STEADY]
+        if unsteady:
+            return False, "waiting for a steady heartbeat from " + ",".join(sorted(unsteady))
         if self.controller.current is None:
             return False, "no pattern yet"
         return True, ""
@@ -213,10 +264,15 @@ class Agent:
             if c.mode != FAULT:
                 c.enter_fault("backend: " + ",".join(leg.faults or ("disconnected",)))
             return
-        if c.mode != ACTIVE:
-            return
-        if self.sync.stale(now):
+        stale = self.sync.stale(now)
+        if not stale:
+            self._clock_lost = False
+        elif not self._clock_lost and c.mode in (ACTIVE, HOLD):
+            # once per loss, also from hold: the issue is where the tile ends up
+            self._clock_lost = True
             c.enter_hold("coordinator clock lost", rest=True)
+            return
+        if c.mode != ACTIVE:
             return
         if self.lateness > 0.5 * self.config.neighbour_timeout:
             return  # we were starved ourselves: silence now says nothing about the neighbours
@@ -270,7 +326,7 @@ class Agent:
         op = data.get("op", "arm" if data.get("arm") is True else
                       "disarm" if data.get("arm") is False else None)
         if op == "arm":
-            ok, why = self._can_arm()
+            ok, why = self._can_arm(now)
             t = self.sync.array_time(now)
             if not ok or t is None:
                 self._last_error = f"arm refused: {why or 'no clock yet'}"
@@ -303,6 +359,9 @@ class Agent:
         pose = _pose(data.get("meas"))
         nxt = _pose(data.get("next", data.get("meas")))
         now = received
+        prev = self.neighbours.get(d)
+        if prev is None or now - prev.heard > self.config.neighbour_timeout or not prev.alive:
+            self._steady_since[d] = now
         self.neighbours[d] = Neighbour(nxt, pose, str(data.get("mode", "")), now)
         self._nb_alive.setdefault(d, True)
         fwd = data.get("fwd")

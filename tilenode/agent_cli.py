@@ -31,6 +31,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock-timeout", type=float, default=0.3,
                    help="s without a clock message before the coordinator is declared lost")
     p.add_argument("--log-level", default="WARNING")
+    t = p.add_argument_group("fault injection (tests only)")
+    t.add_argument("--test-stall", default=None, metavar="AT:SECONDS[:COUNT[:EVERY]]",
+                   help="block the control loop for SECONDS, COUNT times, from AT s")
+    t.add_argument("--test-clock-offset", type=float, default=0.0, metavar="S",
+                   help="add S seconds to this agent's monotonic clock")
+    t.add_argument("--test-clock-drift", type=float, default=0.0, metavar="PPM",
+                   help="make this agent's clock run fast by PPM parts per million")
     add_array_args(p)
     add_zenoh_args(p)
     p.set_defaults(func=_run)
@@ -52,11 +59,33 @@ def make_config(args: argparse.Namespace):  # -> AgentConfig
         if not 0.01 <= v <= 60:
             raise CliError(f"--{name.replace('_', '-')}={v} is not allowed: 0.01..60 s")
     return AgentConfig(
+        faults=_faults(args),
         tile_id=args.id, index=parse_index(args.index), array=array_from_args(args),
         zenoh=options_from_args(args), control=ControlConfig(rate_hz=args.rate),
         clock=ClockConfig(timeout=args.clock_timeout), auto_arm=args.arm,
         neighbour_timeout=args.neighbour_timeout,
     )
+
+
+def _faults(args: argparse.Namespace):  # -> FaultInjection
+    from tilenode.agent import FaultInjection
+
+    stall: dict[str, float] = {}
+    if args.test_stall:
+        try:
+            parts = [float(x) for x in args.test_stall.split(":")]
+        except ValueError:
+            raise CliError(f"--test-stall={args.test_stall!r}: use AT:SECONDS[:COUNT[:EVERY]]") \
+                from None
+        if not 1 < len(parts) <= 4 or not all(0 <= x <= 3600 for x in parts):
+            raise CliError(f"--test-stall={args.test_stall!r}: AT:SECONDS[:COUNT[:EVERY]]")
+        keys = ("stall_at", "stall", "stall_count", "stall_every")
+        stall = dict(zip(keys, parts, strict=False))
+        stall["stall_count"] = int(stall.get("stall_count", 1))
+    if abs(args.test_clock_offset) > 1e6 or abs(args.test_clock_drift) > 1e5:
+        raise CliError("--test-clock-offset must be within ±1e6 s, --test-clock-drift ±1e5 ppm")
+    return FaultInjection(clock_offset=args.test_clock_offset,
+                          clock_drift=args.test_clock_drift, **stall)
 
 
 def make_backend(args: argparse.Namespace, config):  # -> Backend

@@ -11,6 +11,7 @@ key                             what
 ``dms/tile/<id>/cmd``           anyone → one tile, addressed by id
 ``dms/tile/<id>/alive``         liveliness token of a tile
 ``dms/coordinator/alive``       liveliness token of the coordinator
+``dms/coordinator/roster``      coordinator → all: tiles up (on every change, and once a second)
 ``dms/link/<i>/<j>/<D>``        tile (i, j)'s port D ∈ {N, E, S, W}: what it tells that neighbour
 ``dms/link/<i>/<j>/alive``      liveliness token of the tile at (i, j), watched by its neighbours
 ``dms/arm``                     anyone → all: ``{"arm": true|false}`` (re-arm after hold/fault)
@@ -55,6 +56,10 @@ class Keys:
     @property
     def arm(self) -> str:
         return f"{self.prefix}/arm"
+
+    @property
+    def roster(self) -> str:
+        return f"{self.prefix}/coordinator/roster"
 
     @property
     def coordinator_alive(self) -> str:

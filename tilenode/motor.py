@@ -29,14 +29,15 @@ Array = NDArray[np.float64]
 class MotorConfig:
     """Gains and limits of the leg controllers (rad, s).
 
-    Defaults: position loop kp 40 1/s, ki 0; velocity loop kp 80 1/s, ki 200 1/s²;
+    Defaults: position loop kp 30 1/s, ki 0; velocity loop kp 80 1/s, ki 1600 1/s²
+    (critically damped inner loop, poles at −40 1/s);
     max_speed 3 rad/s, max_accel 60 rad/s², inner rate 1 kHz, watchdog 0.1 s.
     """
 
-    pos_kp: float = 40.0
+    pos_kp: float = 30.0
     pos_ki: float = 0.0
     vel_kp: float = 80.0
-    vel_ki: float = 200.0
+    vel_ki: float = 1600.0
     max_speed: float = 3.0
     max_accel: float = 60.0
     substep: float = 0.001

@@ -1,0 +1,57 @@
+"""Helpers for the multi-process fault tests (real processes, real Zenoh on loopback)."""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Any
+
+import numpy as np
+
+from sim.monitor import Monitor
+from tilenode.patterns import Versioned, phase_index
+from tilenode.ramps import tilt_vector
+
+#: A moving pattern with margin on a D = 240, L = 100 mm array.
+MOVING = json.dumps({"preset": "A", "phi_max": 0.08})
+
+
+def all_active(mon: Monitor, n: int) -> bool:
+    return len(mon.latest) >= n and sum(s["mode"] == "active" for s in mon.latest.values()) >= n
+
+
+def states(mon: Monitor, tid: int) -> list[dict[str, Any]]:
+    with mon.lock:
+        return [s for _, s in mon.history[tid]]
+
+
+def first(mon: Monitor, tid: int, after: float, pred) -> dict[str, Any] | None:
+    """First state of tile ``tid`` published after monotonic ``after`` matching ``pred``."""
+    return next((s for s in states(mon, tid) if s["mono"] >= after and pred(s)), None)
+
+
+def in_phase(mon: Monitor, tid: int, since_t: float) -> tuple[int, float]:
+    """(number of active states after array time ``since_t``, worst |cmd − formula|).
+
+    Poses are compared as plate tilt vectors and r, so (δ, −φ, r) equals (δ + π, φ, r).
+    """
+    pat = Versioned.from_dict(mon.patterns[-1])
+    st = [s for s in states(mon, tid) if s["t"] is not None and s["t"] > since_t
+          and s["mode"] == "active" and s["cmd"] is not None
+          and s["version"] == pat.version]
+    if not st:
+        seen = [(s["t"], s["mode"], s["version"], s["reason"]) for s in states(mon, tid)[-5:]]
+        raise AssertionError(f"tile {tid}: no active state of v{pat.version} after t={since_t}"
+                             f": latest {seen}")
+    k = phase_index(tuple(st[-1]["index"]), pat.pattern.delta)
+    cmd = np.array([s["cmd"] for s in st])
+    expect = pat.pattern.pose(np.array([s["t"] for s in st]), k)
+    err = np.maximum(np.abs(tilt_vector(cmd) - tilt_vector(expect)).max(axis=-1),
+                     np.abs(cmd[:, 2] - expect[:, 2]))
+    bad = [(s["t"], s["reason"]) for s, e in zip(st, err, strict=True) if e > 1e-6]
+    assert not bad, (tid, len(bad), bad[:3])
+    return len(st), float(err.max())
+
+
+def wait_quiet(seconds: float) -> None:
+    time.sleep(seconds)

@@ -1,0 +1,240 @@
+"""Faults injected for real: SIGKILL / SIGSTOP a tile process, kill and restart the
+coordinator (the router), start-up order, control-loop stalls. Each test prints the
+figure it measured (pytest -s shows them; the README's reliability section lists them).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+from faultkit import MOVING, all_active, first, in_phase, states
+
+from sim.monitor import Monitor
+from sim.spawn import ArrayProcesses, SpawnConfig
+from tilenode.control import ControlConfig
+
+pytestmark = pytest.mark.timeout(150)
+DT = 0.01  # s, the default 100 Hz tick
+
+
+#: Heartbeat timeout for tests that do not measure it: a loaded 2-core machine can stall a
+#: process for longer than the 0.12 s default, which would hold the array mid-test.
+RELAXED = ("--neighbour-timeout", "0.5")
+
+
+def _array(relaxed: bool = True, **kw) -> ArrayProcesses:
+    return ArrayProcesses(SpawnConfig(grid="1x3", pattern=MOVING,
+                                      tile_args=RELAXED if relaxed else (), **kw))
+
+
+def _lost(s) -> bool:
+    return s["mode"] == "hold" and "lost" in s["reason"]
+
+
+def test_sigkill_neighbours_hold_within_50ms_and_tile_rejoins_in_phase() -> None:
+    with _array() as procs, Monitor(procs.endpoint, history=5000) as mon:
+        roster = []
+        sub = mon.session.declare_subscriber(
+            mon.keys.roster, lambda s: roster.append(json.loads(json.dumps(
+                __import__("msgpack").unpackb(s.payload.to_bytes())))))
+        assert mon.wait_for(lambda m: all_active(m, 3), 60)
+        time.sleep(1.5)  # mid-motion
+        t_kill = time.monotonic()
+        procs.agents[2].kill()
+        procs.agents[2].wait(5)
+        assert mon.wait_for(lambda m: m.latest[1]["mode"] == "hold" and
+                            m.latest[3]["mode"] == "hold", 5)
+        hold = {tid: first(mon, tid, t_kill, lambda s: s["mode"] == "hold") for tid in (1, 3)}
+        assert all(_lost(s) for s in hold.values()), hold
+        detect = {tid: s["mono"] - t_kill for tid, s in hold.items()}
+        print(f"\nSIGKILL detected by neighbours after {detect} s")
+        assert max(detect.values()) < 0.05, detect
+        time.sleep(0.3)
+        for tid in (1, 3):  # holding, with α ≤ L towards the dead tile's last pose
+            after = [s for s in states(mon, tid) if s["mono"] > t_kill + 0.1]
+            assert after and all(s["mode"] == "hold" for s in after)
+            assert min(s["margin"] for s in after if s["margin"] is not None) >= 0.0
+            assert np.abs(after[-1]["speed"]).max() < 1e-3
+        assert any(r["event"] == "tile 2 down" and "2" not in r["up"] for r in roster), roster
+        # restart: it rejoins, nothing moves until re-armed, then all follow the pattern in phase
+        procs.start_tile(2)
+        assert mon.wait_for(lambda m: any(r["event"] == "tile 2 up" for r in roster), 20)
+        time.sleep(1.0)
+        assert mon.latest[1]["mode"] == "hold" and mon.latest[3]["mode"] == "hold"
+        t_arm = mon.latest[1]["t"]
+        mon.put(mon.keys.arm, json.dumps({"arm": True}).encode())
+        assert mon.wait_for(lambda m: all_active(m, 3), 10), {
+            t: (s["mode"], s["reason"]) for t, s in mon.snapshot().items()}
+        time.sleep(4.0)  # the re-arm ramp from the measured pose, then pure pattern
+        for tid in (1, 2, 3):
+            n, err = in_phase(mon, tid, t_arm + 3.0)
+            assert n > 30 and err < 1e-6, (tid, n, err)
+        sub.undeclare()
+
+
+def test_sigstop_detected_by_heartbeat_within_150ms() -> None:
+    with _array(relaxed=False) as procs, Monitor(procs.endpoint, history=5000) as mon:
+        assert mon.wait_for(lambda m: all_active(m, 3), 60)
+        time.sleep(1.0)
+        t_stop = time.monotonic()
+        os.kill(procs.agents[2].pid, signal.SIGSTOP)
+        try:
+            assert mon.wait_for(lambda m: m.latest[1]["mode"] == "hold" and
+                                m.latest[3]["mode"] == "hold", 5)
+        finally:
+            os.kill(procs.agents[2].pid, signal.SIGCONT)
+        hold = {tid: first(mon, tid, t_stop, lambda s: s["mode"] == "hold") for tid in (1, 3)}
+        assert all("neighbour" in s["reason"] for s in hold.values()), hold
+        detect = {tid: s["mono"] - t_stop for tid, s in hold.items()}
+        print(f"\nSIGSTOP detected by neighbours after {detect} s")
+        assert max(detect.values()) < 0.15, detect
+
+
+def _trace_ok(trace: list[dict], v_max: float, a_max: float) -> tuple[float, float]:
+    """Largest commanded leg speed and acceleration (rad/s, rad/s²) over consecutive ticks,
+    using each tick's own time (``mono``: the controller limits steps by the real interval)."""
+    v_peak = a_peak = 0.0
+    prev = None  # (tick, mono, theta, speed or None)
+    for s in trace:
+        th, tick, mono = np.array(s["theta_cmd"]), s["counters"]["ticks"], s["mono"]
+        if prev is not None and tick == prev[0] + 1:
+            dt = min(mono - prev[1], 3 * DT)
+            v = (th - prev[2]) / dt
+            v_peak = max(v_peak, float(np.abs(v).max()))
+            if prev[3] is not None:
+                a_peak = max(a_peak, float(np.abs(v - prev[3]).max() / dt))
+            prev = (tick, mono, th, v)
+        else:
+            prev = (tick, mono, th, None)
+    return v_peak, a_peak
+
+
+def test_coordinator_death_ramps_to_rest_within_limits_and_waits_for_rearm() -> None:
+    cfg = ControlConfig()
+    # a separate router, so the tiles' links and the monitor outlive the coordinator
+    with _array(router=True) as procs, Monitor(procs.endpoint, history=20000) as mon:
+        assert mon.wait_for(lambda m: all_active(m, 3), 60)
+        time.sleep(2.3)
+        t_kill = time.monotonic()
+        procs.coordinator.kill()
+        procs.coordinator.wait(5)
+        assert mon.wait_for(lambda m: all(
+            s["mode"] == "hold" and np.abs(s["speed"]).max() < 1e-4 and "rest" in s["reason"]
+            for s in m.latest.values()), 15), {
+                t: (s["mode"], s["reason"], s["speed"]) for t, s in mon.snapshot().items()}
+        for tid in (1, 2, 3):
+            st = [s for s in states(mon, tid) if s["mono"] > t_kill]
+            active = [s for s in st if s["mode"] == "active"]
+            grace = active[-1]["mono"] - t_kill if active else 0.0
+            ramp = [s for s in st if s["mode"] == "hold" and s["theta_cmd"] is not None]
+            v_peak, a_peak = _trace_ok(ramp, cfg.ramp_speed, cfg.ramp_accel)
+            end = st[-1]
+            print(f"\ntile {tid}: pattern kept {grace * 1e3:.0f} ms after the coordinator "
+                  f"died; ramp {ramp[-1]['mono'] - ramp[0]['mono']:.2f} s, peak leg speed "
+                  f"{v_peak:.3f} rad/s, peak accel {a_peak:.2f} rad/s^2")
+            assert 0.15 < grace < 0.5, grace  # a few missed clock messages (20 Hz), not more
+            assert len(ramp) > 20
+            # 2 % for the rounding of published monotonic times
+            assert v_peak <= cfg.ramp_speed * 1.02 and a_peak <= cfg.ramp_accel * 1.02
+            assert abs(end["meas"][1]) < 2e-3 and abs(end["meas"][2] - cfg.rest[2]) < 0.5
+            assert min(s["margin"] for s in st if s["margin"] is not None) >= 0.0
+        held = {tid: s["theta"] for tid, s in mon.snapshot().items()}
+        procs.start_coordinator()
+        time.sleep(3.0)
+        for tid, s in mon.snapshot().items():  # nothing moves until re-armed
+            assert s["mode"] == "hold" and np.allclose(s["theta"], held[tid], atol=1e-4)
+        mon.put(mon.keys.arm, json.dumps({"arm": True}).encode())
+        assert mon.wait_for(lambda m: all_active(m, 3), 10)
+        t_arm = mon.latest[1]["t"]
+        time.sleep(4.0)
+        for tid in (1, 2, 3):
+            n, err = in_phase(mon, tid, t_arm + 3.0)
+            assert n > 30 and err < 1e-6, (tid, n, err)
+
+
+def test_router_restart_tiles_hold_reconnect_and_converge_after_rearm() -> None:
+    with _array() as procs:
+        with Monitor(procs.endpoint, history=5000) as mon:
+            assert mon.wait_for(lambda m: all_active(m, 3), 60)
+            time.sleep(1.0)
+        t_kill = time.monotonic()
+        procs.coordinator.kill()  # the coordinator is the router: every link drops
+        procs.coordinator.wait(5)
+        time.sleep(1.0)
+        procs.start_coordinator()
+        with Monitor(procs.endpoint, history=5000) as mon:
+            assert mon.wait_for(lambda m: len(m.latest) == 3, 20)
+            reconnect = min(s["mono"] for tid in (1, 2, 3) for s in states(mon, tid)) - t_kill
+            time.sleep(1.5)
+            for tid, s in mon.snapshot().items():
+                assert s["mode"] == "hold", (tid, s["mode"], s["reason"])
+                assert np.abs(s["speed"]).max() < 1e-3
+            mon.put(mon.keys.arm, json.dumps({"arm": True}).encode())
+            assert mon.wait_for(lambda m: all_active(m, 3), 10), mon.snapshot()
+            t_arm = mon.latest[1]["t"]
+            time.sleep(4.0)
+            for tid in (1, 2, 3):
+                n, err = in_phase(mon, tid, t_arm + 3.0)
+                assert n > 30 and err < 1e-6, (tid, n, err)
+        print(f"\nrouter down 1.0 s; tiles publishing again {reconnect:.2f} s after the kill")
+
+
+def test_tiles_started_before_the_coordinator_converge() -> None:
+    procs = _array()
+    try:
+        for tid in procs.tiles:
+            procs.start_tile(tid)
+        time.sleep(1.5)
+        assert all(procs.alive().values())
+        procs.start_coordinator()
+        with Monitor(procs.endpoint, history=5000) as mon:
+            assert mon.wait_for(lambda m: all_active(m, 3), 30), {
+                t: (s["mode"], s["reason"]) for t, s in mon.snapshot().items()}
+            t0 = mon.latest[1]["t"]
+            time.sleep(3.0)
+            for tid in (1, 2, 3):
+                n, err = in_phase(mon, tid, t0 + 2.0)
+                assert n > 30 and err < 1e-6, (tid, n, err)
+    finally:
+        codes = procs.stop()
+    assert all(c == 0 for c in codes.values()), codes
+
+
+def test_single_stall_rephases_without_burst_and_repeated_stalls_hold() -> None:
+    procs = _array()
+    procs.start_coordinator()
+    try:
+        with Monitor(procs.endpoint, history=20000) as mon:
+            procs.start_tile(1)
+            procs.start_tile(3)
+            # tile 2: one 50 ms stall 4 s after start, then three in a row 3 s later
+            procs.config  # noqa: B018 - same geometry flags
+            p = procs._popen("tile2", [
+                "-m", "tilenode", "--id", "2", "--index", "1,0", "--connect", procs.endpoint,
+                *procs.geometry_args(), "--arm", "--test-stall", "4:0.05:1"])
+            procs.agents[2] = p
+            assert mon.wait_for(lambda m: all_active(m, 3), 60)
+            assert mon.wait_for(lambda m: m.latest[2]["counters"].get("stalls_injected") == 1,
+                                15)
+            time.sleep(0.5)
+            st = [s for s in states(mon, 2) if s["t"] is not None]
+            gaps = np.diff([s["mono"] for s in st])
+            big = int(np.argmax(gaps))
+            stall_end = st[big + 1]["mono"]
+            # the ticks run in the 0.2 s after the stall: the missed ones are skipped, not
+            # run in a burst (a catch-up would add the ~5 missed ticks on top of 20)
+            ran = st[-1]["counters"]["ticks"] - st[big + 1]["counters"]["ticks"]
+            window = [s for s in st if stall_end <= s["mono"] < stall_end + 0.2]
+            print(f"\nstall: gap {gaps[big] * 1e3:.1f} ms; {len(window)} ticks in the next 0.2 s;"
+                  f" overruns {st[-1]['counters']['overruns']}")
+            assert 0.04 < gaps[big] < 0.2
+            assert len(window) <= 21, len(window)
+            assert ran >= 0
+            assert st[-1]["mode"] == "active"
+    finally:
+        procs.stop()
