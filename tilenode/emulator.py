@@ -164,7 +164,7 @@ class TileFirmware:
             case Hello():
                 self.trackers[src].reset()
                 self.trackers[src].observe(seq)
-                self.last_applied[src] = None
+                self.last_applied[src] = seq  # older setpoints belong to a past session
                 self.model.hold()
                 self.mode, self.limit = Mode.IDLE, False
                 return [self.identify()]

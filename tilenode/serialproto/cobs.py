@@ -15,19 +15,24 @@ def encode(data: bytes) -> bytes:
     """COBS-encode ``data``; the result contains no 0x00 byte (delimiter not added)."""
     out = bytearray()
     block = bytearray()
+    flushed = False  # a full 254-byte block just ended: no implicit zero follows it
     for b in data:
         if b == 0:
             out.append(len(block) + 1)
             out += block
             block.clear()
+            flushed = False
         else:
             block.append(b)
+            flushed = False
             if len(block) == 254:
                 out.append(255)
                 out += block
                 block.clear()
-    out.append(len(block) + 1)
-    out += block
+                flushed = True
+    if not flushed:
+        out.append(len(block) + 1)
+        out += block
     return bytes(out)
 
 
