@@ -237,20 +237,23 @@ class TileFirmware:
             else:
                 self.trackers["fwd"].observe(inner.seq)
                 replies = self.execute(inner.msg, inner.seq, "fwd")
-            for r in replies:
-                self._reply_up(r, depth, path)
+            # exactly one reply per forwarded request, so the host can match them
+            for r in replies or [Ack(inner.msg.TYPE, inner.seq)]:
+                self._reply_up(r, depth, path, f)
             return
         out = self.route_to.get(f.target) if by_id else Direction(f.target % 4)
         if f.hops == 0 or depth >= MAX_DEPTH:
-            self._reply_up(Nack(Forward.TYPE, seq, NackCode.TTL_EXPIRED), depth, path)
+            self._reply_up(Nack(Forward.TYPE, seq, NackCode.TTL_EXPIRED), depth, path, f)
         elif out is None or out not in self.links:
-            self._reply_up(Nack(Forward.TYPE, seq, NackCode.NO_ROUTE), depth, path)
+            self._reply_up(Nack(Forward.TYPE, seq, NackCode.NO_ROUTE), depth, path, f)
         else:
             self._send(out, dataclasses.replace(f, hops=f.hops - 1, depth=depth, path=path))
 
-    def _reply_up(self, msg: Message, depth: int, path: int) -> None:
+    def _reply_up(self, msg: Message, depth: int, path: int, req: Forward) -> None:
+        # A reply's hops field carries the low byte of the request's inner seq (a tag).
+        tag = req.inner[2] if len(req.inner) > 2 else 0
         inner = encode_raw(msg, self._seq())
-        self._send_up(Forward(FWD_REPLY, self.tile_id, 0, depth, path, inner), depth, path)
+        self._send_up(Forward(FWD_REPLY, self.tile_id, tag, depth, path, inner), depth, path)
 
     def _send_up(self, f: Forward, depth: int, path: int) -> None:
         if depth == 0:

@@ -194,7 +194,7 @@ class SerialBackend(Backend):
 
         By ``tile_id`` (``hops`` = hop budget) or by ``direction`` N/E/S/W
         (``hops`` = number of tiles to cross). Returns (replying tile id, reply).
-        One forward is in flight at a time.
+        One forward is in flight at a time; a lost reply raises TimeoutError.
         """
         if (tile_id is None) == (direction is None):
             raise ParamError("forward", (tile_id, direction), "exactly one of tile_id, direction")

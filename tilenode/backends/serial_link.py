@@ -100,7 +100,7 @@ class SerialLink(threading.Thread):
         self._pending: Message | None = None
         self._requests: deque[tuple[Message, Future[Any]]] = deque()
         self._acks: dict[int, Future[Any]] = {}
-        self._forwards: deque[Future[Any]] = deque()
+        self._forwards: dict[int, Future[Any]] = {}
         self._ser: serial.Serial | None = None
         self._seq = 0
         self._decoder = Decoder()
@@ -201,7 +201,7 @@ class SerialLink(threading.Thread):
             self.link_fault = fault or "closed"
             self._pending = None
             pending = list(self._requests) + [(None, f) for f in self._acks.values()]
-            pending += [(None, f) for f in self._forwards]
+            pending += [(None, f) for f in self._forwards.values()]
             self._requests.clear()
             self._acks.clear()
             self._forwards.clear()
@@ -283,8 +283,8 @@ class SerialLink(threading.Thread):
         for m, fut in reqs:
             seq = self._send(ser, m)
             with self.lock:
-                if isinstance(m, Forward):
-                    self._forwards.append(fut)
+                if isinstance(m, Forward):  # replies are tagged with the inner seq's low byte
+                    self._forwards[m.inner[2] if len(m.inner) > 2 else 0] = fut
                 else:
                     self._acks[seq] = fut
 
@@ -320,9 +320,7 @@ class SerialLink(threading.Thread):
                 fut.set_result(msg)
         elif isinstance(msg, Forward) and msg.flags & FWD_REPLY:
             with self.lock:
-                while self._forwards and self._forwards[0].done():  # timed out
-                    self._forwards.popleft()
-                fut = self._forwards.popleft() if self._forwards else None
+                fut = self._forwards.pop(msg.hops, None)
             if fut is not None and not fut.done():
                 try:
                     fut.set_result((msg.target, open_forward(msg).msg))

@@ -190,7 +190,8 @@ class Forward:
     """Envelope carrying a complete raw inner frame to or from a neighbour tile.
 
     ``target``: tile id (``flags & FWD_BY_ID``) or a :class:`Direction`;
-    for replies, the id of the tile that answered. ``hops``: hops left.
+    for replies, the id of the tile that answered. ``hops``: hops left (in replies:
+    the low byte of the request's inner seq, a tag to match the reply).
     ``depth``/``path``: the return route, two bits per hop (the port each
     forwarding tile received the request on), newest in the low bits.
     """

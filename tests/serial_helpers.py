@@ -1,0 +1,78 @@
+"""Shared helpers for the tests that run the serial backend against the emulator."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import threading
+import time
+
+import pytest
+
+from tilenode.backends.serial import SerialBackend
+from tilenode.emulator import TileFirmware, TileNetwork
+from tilenode.emulator_pty import PtyEmulator
+
+#: rad/s: "stopped" (the motor model's velocity integrator leaves a slow tail).
+STOPPED = 0.02
+
+
+def _fds() -> set[str]:
+    return set(os.listdir("/proc/self/fd"))
+
+
+@pytest.fixture
+def no_leaks():
+    """Fail if a test leaves a thread or a file descriptor behind."""
+    threads = set(threading.enumerate())
+    fds = _fds()
+    yield
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        extra = [t for t in threading.enumerate() if t not in threads and t.is_alive()]
+        if not extra and len(_fds()) <= len(fds):
+            break
+        time.sleep(0.01)
+    assert not extra, f"threads left: {extra}"
+    assert len(_fds()) <= len(fds), f"fds left: {_fds() - fds}"
+
+
+def network(*links: tuple[int, object, int], ids=(1,)) -> TileNetwork:
+    net = TileNetwork()
+    for i in ids:
+        net.add(TileFirmware(i))
+    for a, side, b in links:
+        net.link(a, side, b)
+    return net
+
+
+class Rig:
+    """An emulator on a pty (link under tmp_path) and a serial backend on it."""
+
+    def __init__(self, tmp_path, net: TileNetwork | None = None, **backend_kw) -> None:
+        self.em = PtyEmulator(net or network(), link=str(tmp_path / "tile"), seed=1)
+        backend_kw.setdefault("port", self.em.path)
+        self.backend_kw = backend_kw
+        self.backend: SerialBackend | None = None
+
+    async def __aenter__(self) -> Rig:
+        self.em.start()
+        self.backend = SerialBackend(**self.backend_kw)
+        await self.backend.open()
+        assert await self.backend.wait_connected(5.0)
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        try:
+            if self.backend is not None:
+                await self.backend.close()
+        finally:
+            self.em.stop()
+
+
+async def drive(backend, theta, seconds: float, rate: float = 50.0) -> None:
+    """Command ``theta`` (rad) at ``rate`` Hz for ``seconds`` s, like an agent."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        backend.command(theta)
+        await asyncio.sleep(1.0 / rate)

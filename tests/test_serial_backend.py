@@ -1,0 +1,174 @@
+"""The serial backend against the firmware emulator on a real pty."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import serial.tools.list_ports
+from serial_helpers import STOPPED, Rig, drive, network, no_leaks  # noqa: F401
+
+from tilenode.backends.serial import SerialBackend, find_port
+from tilenode.errors import ParamError
+from tilenode.serialproto import Config, Direction, GetState, Mode, Ping, Pong, SetLegs, State
+
+pytestmark = pytest.mark.usefixtures("no_leaks")
+A = np.array([0.5, 0.6, 0.7])
+B = np.array([0.9, 0.3, 0.4])
+
+
+async def test_follows_commands_and_reports_what_the_emulator_measured(tmp_path):
+    async with Rig(tmp_path) as rig:
+        b, model = rig.backend, rig.em.tile.model
+        await drive(b, A, 0.25)
+        moving = b.read()
+        # mid-move: the report is at most ~2 report periods (10 ms) behind the motors
+        assert np.abs(moving.speed).max() > 0.5
+        assert np.abs(moving.theta - model.theta).max() < 3.0 * 0.03
+        await drive(b, A, 0.5)
+        s = b.read()
+        assert s.connected and s.faults == ()
+        assert np.allclose(s.theta, A, atol=3e-3)
+        assert np.allclose(s.theta, model.theta, atol=1e-3)  # float32 + one period
+        assert np.allclose(model.target, A)
+        assert rig.backend.board_mode == Mode.TRACKING
+        assert s.counters["crc_errors"] == 0 and s.counters["rx_frames"] > 50
+        assert rig.em.tile.state().last_seq > 0
+
+
+async def test_unplug_faults_then_replug_holds_from_the_measured_pose(tmp_path):
+    async with Rig(tmp_path) as rig:
+        b, em = rig.backend, rig.em
+        await drive(b, A, 0.7)
+        em.unplug()
+        await drive(b, B, 0.4)  # the agent keeps commanding: dropped while unplugged
+        s = b.read()
+        assert not s.connected and "unplugged" in s.faults
+        assert np.allclose(em.tile.model.target, A)  # B never reached the board
+        em.replug()
+        assert await b.wait_connected(5.0)
+        await asyncio.sleep(0.3)  # no new command yet: the board holds
+        s = b.read()
+        assert s.connected and s.counters["reconnects"] == 1
+        assert em.tile.mode is Mode.IDLE and np.abs(em.tile.model.speed).max() < STOPPED
+        assert np.allclose(s.theta, A, atol=5e-3)  # measured pose re-read, not B
+        await drive(b, B, 0.7)  # the agent resumes
+        assert np.allclose(b.read().theta, B, atol=3e-3)
+
+
+async def test_corrupted_frame_storm_counts_and_control_continues(tmp_path):
+    async with Rig(tmp_path) as rig:
+        b, em = rig.backend, rig.em
+        em.faults.corrupt, em.faults.drop = 0.3, 0.05
+        await drive(b, A, 0.8)
+        em.inject_noise(2000)
+        await drive(b, A, 0.2)
+        c = b.read().counters
+        assert c["crc_errors"] + c["framing_errors"] > 20
+        assert c["seq_gaps"] > 5
+        assert c["board_rx_errors"] > 5
+        em.faults.corrupt = em.faults.drop = 0.0
+        await drive(b, A, 0.2)
+        s = b.read()
+        assert s.connected and np.allclose(s.theta, A, atol=5e-3)
+        assert em.stats["corrupted"] > 20 and em.stats["dropped"] > 0
+
+
+async def test_watchdog_stops_the_motors_when_the_host_goes_silent(tmp_path):
+    async with Rig(tmp_path) as rig:
+        b, model = rig.backend, rig.em.tile.model
+        await drive(b, [1.2, 1.2, 1.2], 0.15)
+        assert np.abs(model.speed).min() > 1.0
+        t0 = time.monotonic()
+        await asyncio.sleep(0.03)
+        assert np.abs(model.speed).min() > 1.0  # not before the watchdog time
+        while np.abs(model.speed).max() >= STOPPED and time.monotonic() - t0 < 2.0:
+            await asyncio.sleep(0.005)
+        stopped_after = time.monotonic() - t0
+        # 100 ms watchdog + 50 ms ramp (3 rad/s at 60 rad/s²) + settling + scheduling slack
+        assert stopped_after < 0.45
+        await asyncio.sleep(0.05)
+        s = b.read()
+        assert "watchdog" in s.faults and np.abs(s.speed).max() < STOPPED
+        assert np.all(s.theta < 1.19)  # stopped short of the target
+
+
+async def test_forwarding_to_a_neighbour_tile(tmp_path):
+    net = network((1, Direction.E, 2), ids=(1, 2))
+    async with Rig(tmp_path, net) as rig:
+        b = rig.backend
+        assert rig.backend.identity.neighbours == 1 << Direction.E
+        src, pong = await b.forward(Ping(5), direction="E", hops=1)
+        assert (src, pong.token) == (2, 5) and isinstance(pong, Pong)
+        for _ in range(30):
+            await b.forward(SetLegs((0.4, 0.4, 0.4)), tile_id=2, hops=2)
+            await asyncio.sleep(0.01)
+        src, st = await b.forward(GetState(), tile_id=2)
+        assert src == 2 and isinstance(st, State)
+        assert np.allclose(st.theta, net.tiles[2].model.theta, atol=1e-3)
+        assert np.allclose(st.theta, 0.4, atol=0.02)
+        assert np.allclose(net.tiles[1].model.theta, 0.0)
+        with pytest.raises(ParamError):
+            await b.forward(Ping(1))
+
+
+async def test_configure_changes_the_board(tmp_path):
+    async with Rig(tmp_path) as rig:
+        ok = await rig.backend.configure(Config(40, 0, 80, 200, 2.0, 50.0, 200, 50))
+        assert ok and rig.em.tile.model.config.watchdog == 0.2
+        assert rig.em.tile.state_rate_hz == 50
+        assert not await rig.backend.configure(Config(40, 0, 80, 200, -1, 50.0, 200, 50))
+
+
+async def test_auto_port_by_serial_number_and_wrong_tile(tmp_path, monkeypatch):
+    rig = Rig(tmp_path)
+    fake = [SimpleNamespace(device="/dev/null-not", serial_number="X", vid=0x16C0, pid=0x483),
+            SimpleNamespace(device=rig.em.path, serial_number="T1", vid=0x16C0, pid=0x483)]
+    monkeypatch.setattr(serial.tools.list_ports, "comports", lambda: fake)
+    rig.backend_kw.update(port="auto", serial_number="T1", tile_id=1)
+    async with rig:
+        assert rig.backend.read().connected
+    rig2 = Rig(tmp_path)
+    rig2.em.start()
+    wrong = SerialBackend(port=rig2.em.path, tile_id=7)
+    try:
+        await wrong.open()
+        assert not await wrong.wait_connected(0.5)
+        assert "wrong_tile" in wrong.read().faults
+    finally:
+        await wrong.close()
+        rig2.em.stop()
+
+
+def test_find_port_and_parameter_errors():
+    ports = [SimpleNamespace(device="/dev/a", serial_number="1", vid=0x16C0, pid=0x483),
+             SimpleNamespace(device="/dev/b", serial_number="2", vid=0x16C0, pid=0x483),
+             SimpleNamespace(device="/dev/c", serial_number="3", vid=0x1234, pid=0x1)]
+    assert find_port(ports, serial_number="2") == "/dev/b"
+    assert find_port(ports, vid_pid="1234:0001") == "/dev/c"
+    with pytest.raises(LookupError, match="2 serial ports"):
+        find_port(ports)  # two Teensys: ambiguous
+    with pytest.raises(LookupError, match="0 serial ports"):
+        find_port(ports, serial_number="9")
+    with pytest.raises(ParamError, match="vid_pid"):
+        SerialBackend(vid_pid="16c0-0483")
+    with pytest.raises(ParamError, match="baudrate"):
+        SerialBackend(port="/dev/x", baudrate=0)
+    with pytest.raises(ParamError, match="tile_id"):
+        SerialBackend(port="/dev/x", tile_id=70000)
+
+
+async def test_missing_port_reports_unplugged_and_read_never_blocks(tmp_path):
+    b = SerialBackend(port=str(tmp_path / "nothing"))
+    await b.open()
+    t0 = time.monotonic()
+    for _ in range(200):
+        s = b.read()
+    assert time.monotonic() - t0 < 0.5  # 200 reads while the link thread retries
+    assert not s.connected and s.faults == ("unplugged",) and np.all(np.isnan(s.theta))
+    b.command([0.1, 0.2, 0.3])  # dropped, never raises
+    await b.close()
+    await b.close()
