@@ -1,0 +1,121 @@
+"""One contract for every backend: the simulated one and serial + emulator on a pty."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+from serial_helpers import STOPPED, Rig, drive, no_leaks  # noqa: F401
+
+from tilenode.backends import LegState
+from tilenode.backends.sim import SimBackend
+from tilenode.errors import ParamError
+from tilenode.geometry import DEFAULT_GEOMETRY
+
+pytestmark = pytest.mark.usefixtures("no_leaks")
+G = DEFAULT_GEOMETRY
+
+
+class SimHarness:
+    """SimBackend in simulated time: :meth:`run` advances the model, no sleeping."""
+
+    def __init__(self, tmp_path) -> None:
+        self.backend = SimBackend()
+
+    async def __aenter__(self) -> SimHarness:
+        await self.backend.open()
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.backend.close()
+
+    @property
+    def motors(self):
+        return self.backend.model
+
+    async def run(self, seconds: float, theta=None) -> None:
+        for _ in range(round(seconds / 0.02)):
+            if theta is not None:
+                self.backend.command(theta)
+            self.backend.advance(0.02)
+
+
+class SerialHarness:
+    """SerialBackend on the emulator's pty, in real time."""
+
+    def __init__(self, tmp_path) -> None:
+        self.rig = Rig(tmp_path)
+
+    async def __aenter__(self) -> SerialHarness:
+        await self.rig.__aenter__()
+        self.backend = self.rig.backend
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self.rig.__aexit__(*exc)
+
+    @property
+    def motors(self):
+        return self.rig.em.tile.model
+
+    async def run(self, seconds: float, theta=None) -> None:
+        if theta is None:
+            await asyncio.sleep(seconds)
+        else:
+            await drive(self.backend, theta, seconds)
+
+
+@pytest.fixture(params=[SimHarness, SerialHarness], ids=["sim", "serial"])
+async def harness(request, tmp_path):
+    async with request.param(tmp_path) as h:
+        yield h
+
+
+async def test_read_returns_a_well_formed_state(harness):
+    s = harness.backend.read()
+    assert isinstance(s, LegState) and s.connected
+    assert s.theta.shape == (3,) and s.speed.shape == (3,)
+    assert np.all(np.isfinite(s.theta)) and np.all(s.theta >= G.theta_min - 1e-6)
+    assert isinstance(s.faults, tuple) and isinstance(s.counters, dict)
+
+
+async def test_beyond_limit_setpoints_never_reach_the_motors(harness):
+    b = harness.backend
+    sent = b.command([-0.5, 0.6, 5.0])
+    assert np.allclose(sent, [G.theta_min, 0.6, G.theta_max])
+    await harness.run(0.8, [-0.5, 0.6, 5.0])
+    m = harness.motors
+    assert np.allclose(m.target, sent, atol=1e-6)  # float32 on the wire
+    assert np.all(m.theta >= G.theta_min) and np.all(m.theta <= G.theta_max + 1e-9)
+    assert np.allclose(b.read().theta, sent, atol=5e-3)
+    for bad in ([np.nan, 0.1, 0.1], [0.1, 0.2], [np.inf, 0, 0]):
+        with pytest.raises(ParamError, match="theta"):
+            b.command(bad)
+    assert np.allclose(m.target, sent, atol=1e-6)
+
+
+async def test_converges_to_a_setpoint(harness):
+    target = np.array([0.3, 0.8, 0.5])
+    await harness.run(1.0, target)
+    s = harness.backend.read()
+    assert np.allclose(s.theta, target, atol=3e-3)
+    assert np.abs(s.speed).max() < 0.05
+
+
+async def test_hold_stops_motion_and_stays(harness):
+    b = harness.backend
+    await harness.run(0.15, [1.2, 1.2, 1.2])
+    assert np.abs(b.read().speed).max() > 1.0
+    b.hold()
+    await harness.run(0.3)
+    first = b.read()
+    assert np.abs(first.speed).max() < STOPPED
+    assert np.all(first.theta < 1.1)  # stopped well short of the target
+    await harness.run(0.2)
+    assert np.abs(b.read().theta - first.theta).max() < 3e-3
+
+
+async def test_close_twice_is_safe(harness):
+    await harness.backend.close()
+    await harness.backend.close()
