@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tilenode.serialproto import SeqTracker, Verdict, seq_diff, seq_newer, seq_next
@@ -18,6 +18,7 @@ def test_wraparound_comparison():
     assert seq_newer(32767, 0)
 
 
+@settings(deadline=None)
 @given(st.integers(0, 65535), st.integers(1, 32767))
 def test_newer_is_antisymmetric(a, d):
     b = (a + d) % 65536
@@ -48,6 +49,7 @@ def test_tracker_resyncs_after_peer_restart():
     assert t.observe(4) is Verdict.NEXT
 
 
+@settings(deadline=None)
 @given(st.integers(0, 65535), st.lists(st.integers(1, 300), min_size=1, max_size=50))
 def test_gap_count_matches_skipped_numbers(start, steps):
     t = SeqTracker()

@@ -172,3 +172,31 @@ async def test_missing_port_reports_unplugged_and_read_never_blocks(tmp_path):
     b.command([0.1, 0.2, 0.3])  # dropped, never raises
     await b.close()
     await b.close()
+
+
+async def test_delay_injection_adds_latency_both_ways_and_control_still_works(tmp_path):
+    import serial as pyserial
+
+    from tilenode.serialproto import Decoder, Hello, Identify, encode
+
+    rig = Rig(tmp_path)
+    rig.em.faults.delay = 0.04
+    rig.em.start()
+    try:
+        with pyserial.Serial(rig.em.path, timeout=0.01) as port:
+            port.reset_input_buffer()
+            dec = Decoder()
+            t0 = time.monotonic()
+            port.write(encode(Hello(), 1))
+            got = []
+            while not any(isinstance(f.msg, Identify) for f in got):
+                got += dec.feed(port.read(64))
+                assert time.monotonic() - t0 < 2.0
+            assert time.monotonic() - t0 >= 0.08  # 40 ms in, 40 ms out
+    finally:
+        rig.em.stop()
+    rig = Rig(tmp_path)
+    rig.em.faults.delay = 0.02
+    async with rig:
+        await drive(rig.backend, A, 0.8)
+        assert np.allclose(rig.backend.read().theta, A, atol=5e-3)

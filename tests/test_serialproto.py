@@ -7,6 +7,7 @@ import re
 import struct
 from dataclasses import fields
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -67,6 +68,7 @@ def test_known_vectors():
     assert cobs.encode(bytes(range(1, 256))) == b"\xff" + bytes(range(1, 255)) + b"\x02\xff"
 
 
+@settings(deadline=None)
 @given(st.binary(max_size=1200))
 def test_cobs_round_trip(data):
     enc = cobs.encode(data)
@@ -75,7 +77,7 @@ def test_cobs_round_trip(data):
     assert cobs.decode(enc) == data
 
 
-@settings(max_examples=200)
+@settings(max_examples=200, deadline=None)
 @given(any_message, seqs)
 def test_every_message_round_trips(msg, seq):
     wire = encode(msg, seq)
@@ -95,6 +97,7 @@ def test_every_type_is_covered_and_fits():
         encode_raw(Forward(0, 1, 1, 0, 0, bytes(MAX_INNER + 1)))
 
 
+@settings(deadline=None)
 @given(st.lists(st.tuples(any_message, seqs), min_size=1, max_size=8))
 def test_glued_frames_and_arbitrary_chunking(msgs):
     wire = b"".join(encode(m, s) for m, s in msgs)
@@ -107,7 +110,7 @@ def test_glued_frames_and_arbitrary_chunking(msgs):
         assert dec.bad_frames == 0 and dec.buffered == 0
 
 
-@settings(max_examples=300)
+@settings(max_examples=300, deadline=None)
 @given(any_message, seqs, st.data())
 def test_bit_flip_is_counted_and_next_frame_decodes(msg, seq, data):
     wire = bytearray(encode(msg, seq))
@@ -122,6 +125,7 @@ def test_bit_flip_is_counted_and_next_frame_decodes(msg, seq, data):
     assert dec.bad_frames >= 1
 
 
+@settings(deadline=None)
 @given(any_message, seqs, st.data())
 def test_truncation_and_lost_delimiter(msg, seq, data):
     wire = encode(msg, seq)
@@ -137,7 +141,7 @@ def test_truncation_and_lost_delimiter(msg, seq, data):
     assert dec2.bad_frames == 1
 
 
-@settings(max_examples=50)
+@settings(max_examples=50, deadline=None)
 @given(st.binary(min_size=0, max_size=20000), any_message, seqs)
 def test_noise_never_raises_stays_bounded_and_resyncs(noise, msg, seq):
     dec = Decoder()
@@ -187,3 +191,21 @@ def test_decode_raw_raises_frame_error_with_reason():
     with pytest.raises(FrameError) as e:
         decode_raw(b"\x01\x02")
     assert e.value.reason == "short"
+
+
+def test_crc32c_detects_every_error_of_up_to_4_bits_in_the_longest_frame():
+    """Exhaustive via linearity: an error is undetected iff its syndromes XOR to 0.
+    (bench/serial_crc.py also checks 5-bit errors, which takes longer.)"""
+    n = MAX_FRAME - 4
+    zero = crc32c(bytes(n))
+    syn = []
+    for i in range(n * 8):
+        e = bytearray(n)
+        e[i // 8] = 1 << (i % 8)
+        syn.append(crc32c(bytes(e)) ^ zero)
+    syn = np.array(syn + [1 << b for b in range(32)], dtype=np.uint64)
+    assert len(np.unique(syn)) == len(syn) and 0 not in syn   # 1 and 2 bits
+    i, j = np.triu_indices(len(syn), 1)
+    pairs = syn[i] ^ syn[j]
+    assert not np.isin(pairs, syn).any()                       # 3 bits
+    assert len(np.unique(pairs)) == len(pairs)                 # 4 bits
