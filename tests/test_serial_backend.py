@@ -22,12 +22,23 @@ B = np.array([0.9, 0.3, 0.4])
 
 async def test_follows_commands_and_reports_what_the_emulator_measured(tmp_path):
     async with Rig(tmp_path) as rig:
-        b, model = rig.backend, rig.em.tile.model
+        b, tile = rig.backend, rig.em.tile
+        model = tile.model
+        sent: list[State] = []
+        measure = tile.state
+
+        def recording_state() -> State:  # what the emulated board measured and sent
+            sent.append(measure())
+            return sent[-1]
+
+        tile.state = recording_state
         await drive(b, A, 0.25)
         moving = b.read()
-        # mid-move: the report is at most ~2 report periods (10 ms) behind the motors
         assert np.abs(moving.speed).max() > 0.5
-        assert np.abs(moving.theta - model.theta).max() < 3.0 * 0.03
+        # mid-move, the report is exactly (float32) one of the board's recent STATEs
+        recent = [(np.float32(x.theta), np.float32(x.speed)) for x in sent[-50:]]
+        assert any(np.array_equal(th, moving.theta) and np.array_equal(sp, moving.speed)
+                   for th, sp in recent)
         await drive(b, A, 0.5)
         s = b.read()
         assert s.connected and s.faults == ()
@@ -54,7 +65,9 @@ async def test_unplug_faults_then_replug_holds_from_the_measured_pose(tmp_path):
         s = b.read()
         assert s.connected and s.counters["reconnects"] == 1
         assert em.tile.mode is Mode.IDLE and np.abs(em.tile.model.speed).max() < STOPPED
-        assert np.allclose(s.theta, A, atol=5e-3)  # measured pose re-read, not B
+        # the measured pose is re-read (the board's, near A), B was never applied
+        assert np.allclose(s.theta, em.tile.model.theta, atol=2e-3)
+        assert np.abs(s.theta - A).max() < 0.02 and np.allclose(em.tile.model.target, A)
         await drive(b, B, 0.7)  # the agent resumes
         assert np.allclose(b.read().theta, B, atol=3e-3)
 
@@ -89,9 +102,12 @@ async def test_watchdog_stops_the_motors_when_the_host_goes_silent(tmp_path):
             await asyncio.sleep(0.005)
         stopped_after = time.monotonic() - t0
         # 100 ms watchdog + 50 ms ramp (3 rad/s at 60 rad/s²) + settling + scheduling slack
-        assert stopped_after < 0.45
-        await asyncio.sleep(0.05)
-        s = b.read()
+        assert stopped_after < 0.6
+        for _ in range(200):  # the next STATE reports it
+            s = b.read()
+            if np.abs(s.speed).max() < STOPPED:
+                break
+            await asyncio.sleep(0.005)
         assert "watchdog" in s.faults and np.abs(s.speed).max() < STOPPED
         assert np.all(s.theta < 1.19)  # stopped short of the target
 

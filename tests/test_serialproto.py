@@ -116,12 +116,11 @@ def test_bit_flip_is_counted_and_next_frame_decodes(msg, seq, data):
     wire = bytearray(encode(msg, seq))
     i = data.draw(st.integers(0, len(wire) - 2))
     wire[i] ^= 1 << data.draw(st.integers(0, 7))
-    good = encode(Ping(7), 1)
+    good_seq = (seq + 1) % 65536
     dec = Decoder()
-    out = dec.feed(bytes(wire) + good)
-    # A single bit flip never yields a wrong message: CRC-32C has HD >= 6 here.
-    assert [f.msg for f in out if f.msg != msg] == [Ping(7)]
-    assert out[-1].msg == Ping(7)
+    out = dec.feed(bytes(wire) + encode(Ping(7), good_seq))
+    # A single bit flip never passes (CRC-32C has HD >= 6 here); the next frame decodes.
+    assert [(f.msg, f.seq) for f in out] == [(Ping(7), good_seq)]
     assert dec.bad_frames >= 1
 
 
