@@ -216,3 +216,48 @@ async def test_delay_injection_adds_latency_both_ways_and_control_still_works(tm
     async with rig:
         await drive(rig.backend, A, 0.8)
         assert np.allclose(rig.backend.read().theta, A, atol=5e-3)
+
+
+def test_backoff_is_exponential_jittered_and_capped():
+    from tilenode.backends.serial_util import backoff_delay
+
+    assert [backoff_delay(k, 0.999999) for k in range(4)] == pytest.approx(
+        [0.05, 0.1, 0.2, 0.4], rel=1e-5)
+    assert backoff_delay(0, 0.0) == pytest.approx(0.025)  # jitter: x0.5 .. x1
+    assert backoff_delay(10, 0.999999) == pytest.approx(2.0, rel=1e-5)
+    assert backoff_delay(10_000, 0.5) == pytest.approx(1.5)
+
+
+async def test_reconnect_attempts_back_off(tmp_path):
+    from tilenode.backends.serial_link import SerialLink
+
+    calls = []
+
+    def opener():
+        calls.append(time.monotonic())
+        raise FileNotFoundError("no such file")
+
+    link = SerialLink(opener, time.monotonic, seed=3)
+    link.start()
+    await asyncio.sleep(1.2)
+    link.stop()
+    link.join(2.0)
+    gaps = np.diff(calls)
+    # 25-50, 50-100, 100-200, 200-400, 400-800 ms: at most 6 attempts in 1.2 s
+    assert 3 <= len(calls) <= 6
+    assert np.all(np.diff(gaps) > 0) and gaps[-1] > 0.1
+    assert link.snapshot().faults == ("closed",) and not link.snapshot().connected
+
+
+def test_cli_flags_map_to_backend_options():
+    import argparse
+
+    from tilenode.backends.serial_util import add_serial_arguments, serial_options
+
+    p = argparse.ArgumentParser()
+    add_serial_arguments(p)
+    opts = serial_options(p.parse_args(["--port", "auto", "--serial-number", "T7",
+                                        "--vid-pid", "16c0:0483"]))
+    assert opts == {"port": "auto", "serial_number": "T7", "vid_pid": "16c0:0483",
+                    "baudrate": 1_000_000}
+    assert SerialBackend(**opts).serial_number == "T7"

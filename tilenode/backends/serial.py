@@ -23,15 +23,15 @@ backend never repeats setpoints on its own.
 from __future__ import annotations
 
 import asyncio
-import re
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from tilenode.backends.base import Array, Backend, LegState
 from tilenode.backends.serial_link import SerialLink
+from tilenode.backends.serial_util import find_port, parse_vid_pid
 from tilenode.errors import ParamError
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.serialproto import (
@@ -45,40 +45,6 @@ from tilenode.serialproto import (
     SetLegs,
     encode_raw,
 )
-
-TEENSY_VID = 0x16C0
-_VID_PID = re.compile(r"^([0-9a-fA-F]{4}):([0-9a-fA-F]{4})$")
-
-
-def parse_vid_pid(text: str) -> tuple[int, int]:
-    """``"16c0:0483"`` → (0x16C0, 0x0483); ParamError otherwise."""
-    m = _VID_PID.match(text)
-    if not m:
-        raise ParamError("vid_pid", text, "VID:PID as two 4-digit hex numbers, e.g. 16c0:0483")
-    return int(m.group(1), 16), int(m.group(2), 16)
-
-
-def find_port(ports: Iterable[Any], serial_number: str | None = None,
-              vid_pid: str | None = None) -> str:
-    """The device path of the one port matching the serial number and/or VID:PID.
-
-    ``ports`` are :func:`serial.tools.list_ports.comports` entries. With neither
-    criterion, any Teensy (VID 16C0) matches. LookupError if none or several do.
-    """
-    want = parse_vid_pid(vid_pid) if vid_pid else None
-    found = []
-    for p in ports:
-        if serial_number is not None and p.serial_number != serial_number:
-            continue
-        if want is not None and (p.vid, p.pid) != want:
-            continue
-        if serial_number is None and want is None and p.vid != TEENSY_VID:
-            continue
-        found.append(p.device)
-    if len(found) != 1:
-        crit = f"serial_number={serial_number!r} vid_pid={vid_pid!r}"
-        raise LookupError(f"{len(found)} serial ports match {crit}: {found}")
-    return found[0]
 
 
 class SerialBackend(Backend):
@@ -149,8 +115,7 @@ class SerialBackend(Backend):
     async def _close(self) -> None:
         link, self._link = self._link, None
         if link is not None:
-            link.stop_event.set()
-            link._wake()
+            link.stop()
             async with asyncio.timeout(3.0):
                 while link.is_alive():
                     await asyncio.sleep(0.005)
@@ -168,9 +133,7 @@ class SerialBackend(Backend):
         if self._link is None:
             nan = np.full(3, np.nan)
             return LegState(nan, nan.copy(), False, ("closed",), {})
-        s = self._link.snapshot()
-        return LegState(np.array(s["theta"], float), np.array(s["speed"], float),
-                        s["connected"], s["faults"], s["counters"])
+        return self._link.snapshot()
 
     async def wait_connected(self, timeout: float) -> bool:
         """Wait up to ``timeout`` s for the handshake (IDENTIFY and first STATE)."""

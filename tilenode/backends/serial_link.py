@@ -10,7 +10,6 @@ backend bridges with :func:`asyncio.wrap_future` and polling.
 from __future__ import annotations
 
 import contextlib
-import errno
 import logging
 import math
 import random
@@ -20,8 +19,11 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
 
+import numpy as np
 import serial
 
+from tilenode.backends.base import LegState
+from tilenode.backends.serial_util import LinkLost, backoff_delay, fault_of
 from tilenode.serialproto import (
     FWD_REPLY,
     Ack,
@@ -44,25 +46,6 @@ from tilenode.serialproto import (
 
 log = logging.getLogger(__name__)
 NAN3 = (math.nan, math.nan, math.nan)
-
-
-class LinkLost(Exception):
-    """The session ended; ``fault`` is what the state should show."""
-
-    def __init__(self, fault: str, detail: str = "") -> None:
-        self.fault = fault
-        super().__init__(f"{fault}: {detail}")
-
-
-def fault_of(exc: BaseException) -> str:
-    """``"unplugged"`` when the device is gone, else ``"io_error"``."""
-    gone = (errno.ENOENT, errno.ENXIO, errno.ENODEV, errno.EIO)
-    err = getattr(exc, "errno", None)
-    text = str(exc)
-    if isinstance(exc, FileNotFoundError | LookupError) or err in gone or any(
-            s in text for s in ("No such file", "returned no data", "Input/output error")):
-        return "unplugged"
-    return "io_error"
 
 
 class SerialLink(threading.Thread):
@@ -127,11 +110,10 @@ class SerialLink(threading.Thread):
         self._wake()
         return fut
 
-    def shutdown(self, timeout: float = 2.0) -> None:
+    def stop(self) -> None:
+        """Ask the thread to send HOLD, close the port and end (join it afterwards)."""
         self.stop_event.set()
         self._wake()
-        if self.is_alive():
-            self.join(timeout)
 
     def _wake(self) -> None:
         with self.lock:
@@ -140,15 +122,16 @@ class SerialLink(threading.Thread):
                 with contextlib.suppress(OSError):
                     ser.cancel_read()
 
-    def snapshot(self) -> dict[str, Any]:
+    def snapshot(self) -> LegState:
+        """The latest state (theta NaN before the first STATE); never blocks for long."""
         with self.lock:
             faults = ((self.link_fault,) if self.link_fault else ()) + fault_names(
                 self.board_faults)
             counters = dict(self.counters)
             counters.update(self._decoder_counts())
             counters.update(self.tracker.counters())
-            return {"theta": self.theta, "speed": self.speed, "connected": self.connected,
-                    "faults": faults, "counters": counters}
+            return LegState(np.array(self.theta, float), np.array(self.speed, float),
+                            self.connected, faults, counters)
 
     def _decoder_counts(self) -> dict[str, int]:
         e = dict(self._err_base)
@@ -161,35 +144,33 @@ class SerialLink(threading.Thread):
     def run(self) -> None:
         attempt = 0
         while not self.stop_event.is_set():
-            try:
-                ser = self.opener()
-            except Exception as e:  # not found, permission, busy, ambiguous auto
-                self._down(fault_of(e), e)
-            else:
-                with self.lock:
-                    self._ser = ser
-                try:
-                    self._session(ser)
-                    attempt = 0 if self.connected else attempt
-                except LinkLost as e:
-                    if self.connected:
-                        attempt = 0
-                    self._down(e.fault, e)
-                except (serial.SerialException, OSError) as e:
-                    if self.connected:
-                        attempt = 0
-                    self._down(fault_of(e), e)
-                finally:
-                    with self.lock:
-                        self._ser = None
-                    with contextlib.suppress(Exception):  # a dead port may fail to close
-                        ser.close()
-            if self.stop_event.is_set():
-                break
-            delay = min(self.backoff_max, self.backoff_min * 2 ** attempt)
-            attempt += 1
-            self.stop_event.wait(delay * (0.5 + 0.5 * self.rng.random()))
+            sessions = self._sessions
+            self._attempt()
+            attempt = 0 if self._sessions > sessions else attempt + 1
+            if not self.stop_event.is_set():
+                self.stop_event.wait(backoff_delay(attempt, self.rng.random(),
+                                                   self.backoff_min, self.backoff_max))
         self._down(None, None)
+
+    def _attempt(self) -> None:
+        try:
+            ser = self.opener()
+        except Exception as e:  # not found, permission, busy, ambiguous auto
+            self._down(fault_of(e), e)
+            return
+        with self.lock:
+            self._ser = ser
+        try:
+            self._session(ser)
+        except LinkLost as e:
+            self._down(e.fault, e)
+        except (serial.SerialException, OSError) as e:
+            self._down(fault_of(e), e)
+        finally:
+            with self.lock:
+                self._ser = None
+            with contextlib.suppress(Exception):  # a dead port may fail to close
+                ser.close()
 
     def _down(self, fault: str | None, exc: BaseException | None) -> None:
         if exc is not None:
