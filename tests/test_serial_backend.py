@@ -261,3 +261,15 @@ def test_cli_flags_map_to_backend_options():
     assert opts == {"port": "auto", "serial_number": "T7", "vid_pid": "16c0:0483",
                     "baudrate": 1_000_000}
     assert SerialBackend(**opts).serial_number == "T7"
+
+
+async def test_reordered_frames_are_detected_and_stale_setpoints_refused(tmp_path):
+    async with Rig(tmp_path) as rig:
+        b, em = rig.backend, rig.em
+        em.faults.delay, em.faults.delay_p = 0.03, 0.3  # 30 % of frames overtaken
+        await drive(b, A, 1.0)
+        c = b.read().counters
+        assert em.stats["delayed"] > 20
+        assert c["reordered"] + c["stale"] > 5      # late STATE frames, ignored
+        assert c["nacks"] > 0                       # board refused overtaken SET_LEGS
+        assert b.read().connected and np.allclose(b.read().theta, A, atol=5e-3)

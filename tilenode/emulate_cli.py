@@ -37,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--corrupt", type=float, default=0.0,
                    help="probability to flip one bit of a frame")
     p.add_argument("--delay", type=float, default=0.0, help="latency per frame, ms")
+    p.add_argument("--delay-p", type=float, default=1.0,
+                   help="probability a frame gets the --delay (below 1: frames are reordered)")
     p.add_argument("--watchdog", type=float, default=100.0,
                    help="board watchdog, ms (10..10000), default 100")
     p.add_argument("--rate", type=float, default=100.0,
@@ -59,10 +61,10 @@ def make_emulator(args: argparse.Namespace) -> PtyEmulator:
         raise ParamError("--rate", args.rate, "0 <= rate <= 1000 Hz")
     if not 0 <= args.delay <= 10000:
         raise ParamError("--delay", args.delay, "0 <= delay <= 10000 ms")
-    for name in ("drop", "corrupt"):
+    for name in ("drop", "corrupt", "delay_p"):
         v = getattr(args, name)
         if not 0 <= v <= 1:
-            raise ParamError(f"--{name}", v, "0 <= probability <= 1")
+            raise ParamError(f"--{name.replace('_', '-')}", v, "0 <= probability <= 1")
     motor = MotorConfig(watchdog=args.watchdog / 1000)
     net = TileNetwork()
     net.add(TileFirmware(args.id, motor, state_rate_hz=args.rate))
@@ -72,7 +74,7 @@ def make_emulator(args: argparse.Namespace) -> PtyEmulator:
                              "a new tile id 0..65535 on each side")
         net.add(TileFirmware(tid, motor, state_rate_hz=0))
         net.link(args.id, side, tid)
-    faults = Faults(args.drop, args.corrupt, args.delay / 1000)
+    faults = Faults(args.drop, args.corrupt, args.delay / 1000, args.delay_p)
     return PtyEmulator(net, args.id, link=args.link, faults=faults, seed=args.seed)
 
 

@@ -13,6 +13,8 @@ POSIX only.
 from __future__ import annotations
 
 import contextlib
+import heapq
+import itertools
 import logging
 import os
 import random
@@ -20,7 +22,6 @@ import select
 import threading
 import time
 import tty
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -35,15 +36,17 @@ class Faults:
     """Fault injection on the host link; mutable at run time.
 
     drop, corrupt: probability per frame (0..1) of dropping it / flipping one bit;
-    delay: latency added to every frame, s.
+    delay: latency (s) added to a frame with probability ``delay_p`` (default every
+    frame); with ``delay_p < 1`` delayed frames are overtaken, i.e. reordered.
     """
 
     drop: float = 0.0
     corrupt: float = 0.0
     delay: float = 0.0
+    delay_p: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("drop", "corrupt"):
+        for name in ("drop", "corrupt", "delay_p"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ParamError(name, v, "0 <= probability <= 1")
@@ -75,13 +78,14 @@ class PtyEmulator:
         self.rng = random.Random(seed)
         self.clock = clock
         self.period = period
-        self.stats = {"dropped": 0, "corrupted": 0, "tx_overflow": 0, "ptys": 0}
+        self.stats = {"dropped": 0, "corrupted": 0, "delayed": 0, "tx_overflow": 0, "ptys": 0}
         self.slave_path: str | None = None
         self._master: int | None = None
         self._slave: int | None = None
         self._rxbuf = bytearray()
-        self._rxq: deque[tuple[float, bytes]] = deque()
-        self._txq: deque[tuple[float, bytes]] = deque()
+        self._rxq: list[tuple[float, int, bytes]] = []  # heaps by due time (s)
+        self._txq: list[tuple[float, int, bytes]] = []
+        self._order = itertools.count()
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -184,12 +188,12 @@ class PtyEmulator:
         now = self.clock()
         tile = self.tile
         while self._rxq and self._rxq[0][0] <= now:
-            tile.receive("host", self._rxq.popleft()[1], now)
+            tile.receive("host", heapq.heappop(self._rxq)[2], now)
         for tid, data in self.network.poll(now):
             if tid == self.host_tile and (data := self._mangle(data)):
-                self._txq.append((now + self.faults.delay, data))
+                self._queue(self._txq, now, data)
         while fd is not None and self._txq and self._txq[0][0] <= now:
-            data = self._txq.popleft()[1]
+            data = heapq.heappop(self._txq)[2]
             try:
                 os.write(fd, data)
             except OSError:  # buffer full (nobody reading) or hung up
@@ -202,10 +206,17 @@ class PtyEmulator:
             frame = bytes(self._rxbuf[: i + 1])
             del self._rxbuf[: i + 1]
             if frame := self._mangle(frame):
-                self._rxq.append((now + self.faults.delay, frame))
-        if len(self._rxbuf) > 4096:
-            self._rxq.append((now, bytes(self._rxbuf)))
+                self._queue(self._rxq, now, frame)
+        if len(self._rxbuf) > 4096:  # garbage without delimiters: pass it on as it is
+            heapq.heappush(self._rxq, (now, next(self._order), bytes(self._rxbuf)))
             self._rxbuf.clear()
+
+    def _queue(self, q: list[tuple[float, int, bytes]], now: float, frame: bytes) -> None:
+        f = self.faults
+        delayed = f.delay > 0 and (f.delay_p >= 1 or self.rng.random() < f.delay_p)
+        if delayed and f.delay_p < 1:
+            self.stats["delayed"] += 1
+        heapq.heappush(q, (now + (f.delay if delayed else 0.0), next(self._order), frame))
 
     def _mangle(self, frame: bytes) -> bytes:
         f = self.faults
