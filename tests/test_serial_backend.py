@@ -273,3 +273,29 @@ async def test_reordered_frames_are_detected_and_stale_setpoints_refused(tmp_pat
         assert c["reordered"] + c["stale"] > 5      # late STATE frames, ignored
         assert c["nacks"] > 0                       # board refused overtaken SET_LEGS
         assert b.read().connected and np.allclose(b.read().theta, A, atol=5e-3)
+
+
+async def test_board_reporting_on_request_only_is_polled(tmp_path):
+    from tilenode.emulator import TileFirmware, TileNetwork
+
+    net = TileNetwork()
+    net.add(TileFirmware(1, state_rate_hz=0))
+    async with Rig(tmp_path, net) as rig:
+        await drive(rig.backend, A, 0.8)
+        s = rig.backend.read()
+        assert s.connected and s.faults == () and s.counters["timeouts"] == 0
+        assert np.allclose(s.theta, A, atol=5e-3)
+
+
+async def test_silent_board_times_out_then_reconnects(tmp_path):
+    async with Rig(tmp_path) as rig:
+        b, em = rig.backend, rig.em
+        em.faults.drop = 1.0  # the cable is in, nothing gets through
+        await asyncio.sleep(0.6)
+        s = b.read()
+        assert "timeout" in s.faults and s.counters["timeouts"] >= 1
+        await asyncio.sleep(1.0)
+        assert not b.read().connected  # gave up on the session after link_timeout
+        em.faults.drop = 0.0
+        assert await b.wait_connected(5.0)
+        assert b.read().counters["reconnects"] == 1 and b.read().faults == ()

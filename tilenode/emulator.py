@@ -241,7 +241,8 @@ class TileFirmware:
             for r in replies or [Ack(inner.msg.TYPE, inner.seq)]:
                 self._reply_up(r, depth, path, f)
             return
-        out = self.route_to.get(f.target) if by_id else Direction(f.target % 4)
+        out = self.route_to.get(f.target) if by_id else (
+            Direction(f.target) if f.target < 4 else None)
         if f.hops == 0 or depth >= MAX_DEPTH:
             self._reply_up(Nack(Forward.TYPE, seq, NackCode.TTL_EXPIRED), depth, path, f)
         elif out is None or out not in self.links:

@@ -232,14 +232,19 @@ class SerialLink(threading.Thread):
             if handshake:
                 continue
             self._flush(ser)
-            if now - last_state > self.state_timeout:
+            rate = self.identity.state_rate_hz if self.identity else 0
+            if rate == 0 and now - last_hello > 0.02:  # board reports on request only: poll
+                self._send(ser, GetState())
+                last_hello = now
+            stale = max(self.state_timeout, 3.0 / rate) if rate else self.state_timeout
+            if now - last_state > stale:
                 with self.lock:
                     if self.link_fault != "timeout":
                         self.counters["timeouts"] += 1
                         self.link_fault = "timeout"
-                if now - last_rx > self.link_timeout:
+                if now - last_rx > max(self.link_timeout, 2 * stale):
                     raise LinkLost("timeout", f"silent for {now - last_rx:.2f} s")
-                if now - last_hello > self.state_timeout:
+                if now - last_hello > stale:
                     self._send(ser, GetState())
                     last_hello = now
         if not handshake:
