@@ -287,10 +287,10 @@ class TileNetwork:
         # Shortest-path next hops, as a board would learn from neighbour discovery.
         for src, tile in self.tiles.items():
             first: dict[int, Direction] = {}
-            frontier = [(src, None)]
+            frontier: list[tuple[int, Direction | None]] = [(src, None)]
             seen = {src}
             while frontier:
-                nxt = []
+                nxt: list[tuple[int, Direction | None]] = []
                 for node, d0 in frontier:
                     for (a, d), b in self.links.items():
                         if a == node and b not in seen:
@@ -309,8 +309,9 @@ class TileNetwork:
                 for port, data in tile.poll(now):
                     if port == HOST:
                         to_host.append((tid, data))
-                    elif (peer := self.links.get((tid, port))) is not None:
-                        self.tiles[peer].receive(Direction(port).opposite, data, now)
+                    elif isinstance(port, Direction) and (
+                            peer := self.links.get((tid, port))) is not None:
+                        self.tiles[peer].receive(port.opposite, data, now)
                         moved = True
             if not moved:
                 break

@@ -109,7 +109,10 @@ class SerialBackend(Backend):
 
     async def _open(self) -> None:
         if self._link is None:
-            self._link = SerialLink(self._open_port, self.clock, self.tile_id, **self._opts)
+            o = self._opts
+            self._link = SerialLink(self._open_port, self.clock, self.tile_id,
+                                    state_timeout=o["state_timeout"],
+                                    link_timeout=o["link_timeout"], backoff_max=o["backoff_max"])
             self._link.start()
 
     async def _close(self) -> None:
@@ -123,7 +126,7 @@ class SerialBackend(Backend):
 
     def _command(self, theta: Array) -> None:
         if self._link is not None:
-            self._link.put(SetLegs(tuple(float(t) for t in theta)))
+            self._link.put(SetLegs((float(theta[0]), float(theta[1]), float(theta[2]))))
 
     def _hold(self) -> None:
         if self._link is not None:
@@ -163,13 +166,17 @@ class SerialBackend(Backend):
             raise ParamError("forward", (tile_id, direction), "exactly one of tile_id, direction")
         if not 0 <= hops <= 8:
             raise ParamError("hops", hops, "0 <= hops <= 8")
-        if tile_id is not None:
-            env = Forward(FWD_BY_ID, tile_id, hops, 0, 0, b"")
+        if direction is None:
+            flags, target = FWD_BY_ID, int(tile_id or 0)
         else:
-            d = Direction[direction] if isinstance(direction, str) else Direction(direction)
-            env = Forward(0, int(d), hops, 0, 0, b"")
+            try:
+                d = Direction[direction.upper()] if isinstance(direction, str) else Direction(
+                    direction)
+            except (KeyError, ValueError):
+                raise ParamError("direction", direction, "one of N, E, S, W") from None
+            flags, target = 0, int(d)
         self._fwd_seq = (self._fwd_seq + 1) % 65536
-        env = Forward(env.flags, env.target, env.hops, 0, 0, encode_raw(msg, self._fwd_seq))
+        env = Forward(flags, target, hops, 0, 0, encode_raw(msg, self._fwd_seq))
         if self._fwd_lock is None:
             self._fwd_lock = asyncio.Lock()
         async with self._fwd_lock:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import enum
 import struct
 from dataclasses import dataclass, fields
-from typing import ClassVar
+from typing import Any, ClassVar
 
 Vec3 = tuple[float, float, float]
 
@@ -254,7 +254,7 @@ class PayloadError(ValueError):
     """A payload of the wrong length for its type."""
 
 
-def unpack_payload(cls: type, payload: bytes) -> Message:
+def unpack_payload(cls: Any, payload: bytes) -> Message:
     """Decode ``payload`` into an instance of message class ``cls``."""
     size = struct.calcsize(cls.FMT)
     if len(payload) != size and not (cls is Forward and len(payload) > size):
