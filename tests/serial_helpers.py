@@ -9,6 +9,8 @@ import time
 
 import pytest
 
+pytest.importorskip("termios")  # pty-based tests are POSIX only
+
 from tilenode.backends.serial import SerialBackend
 from tilenode.emulator import TileFirmware, TileNetwork
 from tilenode.emulator_pty import PtyEmulator
