@@ -185,6 +185,7 @@ async def test_missing_port_reports_unplugged_and_read_never_blocks(tmp_path):
         s = b.read()
     assert time.monotonic() - t0 < 0.5  # 200 reads while the link thread retries
     assert not s.connected and s.faults == ("unplugged",) and np.all(np.isnan(s.theta))
+    assert b.last_error.startswith("unplugged:") and "nothing" in b.last_error
     b.command([0.1, 0.2, 0.3])  # dropped, never raises
     await b.close()
     await b.close()

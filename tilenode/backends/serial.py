@@ -103,6 +103,11 @@ class SerialBackend(Backend):
         return self._link.identity if self._link else None
 
     @property
+    def last_error(self) -> str:
+        """The latest link failure, e.g. ``"unplugged: [Errno 2] ...: '/dev/ttyACM0'"``."""
+        return self._link.last_error if self._link else ""
+
+    @property
     def board_mode(self) -> int:
         """Last reported :class:`tilenode.serialproto.Mode` (int)."""
         return self._link.mode if self._link else 0

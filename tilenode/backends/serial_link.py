@@ -89,6 +89,7 @@ class SerialLink(threading.Thread):
         self._decoder = Decoder()
         self._err_base: dict[str, int] = {}
         self._sessions = 0
+        self.last_error = ""
 
     # --- called from the event loop ----------------------------------------
     def put(self, msg: Message) -> None:
@@ -173,8 +174,9 @@ class SerialLink(threading.Thread):
                 ser.close()
 
     def _down(self, fault: str | None, exc: BaseException | None) -> None:
-        if exc is not None:
-            log.debug("serial link down (%s): %s", fault, exc)
+        if exc is not None and f"{fault}: {exc}" != self.last_error:
+            self.last_error = f"{fault}: {exc}"  # log each distinct failure once
+            log.warning("serial link down: %s", self.last_error)
         with self.lock:
             if fault in ("io_error", "unplugged") and self.connected:
                 self.counters["io_errors"] += 1
