@@ -180,15 +180,23 @@ def test_find_port_and_parameter_errors():
 async def test_missing_port_reports_unplugged_and_read_never_blocks(tmp_path):
     b = SerialBackend(port=str(tmp_path / "nothing"))
     await b.open()
-    t0 = time.monotonic()
-    for _ in range(200):
+    try:
+        t0 = time.monotonic()
+        for _ in range(200):
+            s = b.read()
+        assert time.monotonic() - t0 < 0.5  # 200 reads while the link thread retries
+        for _ in range(200):
+            if b.last_error:
+                break
+            await asyncio.sleep(0.005)
         s = b.read()
-    assert time.monotonic() - t0 < 0.5  # 200 reads while the link thread retries
-    assert not s.connected and s.faults == ("unplugged",) and np.all(np.isnan(s.theta))
-    assert b.last_error.startswith("unplugged:") and "nothing" in b.last_error
-    b.command([0.1, 0.2, 0.3])  # dropped, never raises
+        assert not s.connected and s.faults == ("unplugged",) and np.all(np.isnan(s.theta))
+        assert b.last_error.startswith("unplugged:") and "nothing" in b.last_error
+        b.command([0.1, 0.2, 0.3])  # dropped, never raises
+    finally:
+        await b.close()
     await b.close()
-    await b.close()
+    assert b.read().faults == ("closed",)
 
 
 async def test_delay_injection_adds_latency_both_ways_and_control_still_works(tmp_path):
