@@ -16,6 +16,7 @@ from tilenode.cli_util import run_cli
 #: Subcommand modules, in help order.
 SUBCOMMANDS = [
     "sim.cmd_analysis",
+    "sim.cmd_objects",
 ]
 
 
