@@ -30,8 +30,10 @@ def _f(*values: float) -> str:
 
 
 def _object_xml(obj: ObjectSpec, friction: float) -> str:
+    """Free body with the solid object's true inertia and a collision geom."""
     fr = _f(friction, obj.torsional * MM, obj.rolling * MM)
     m = obj.mass
+    common = f'friction="{fr}" contype="1" conaffinity="1" condim="{obj.condim}" mass="0"'
     if obj.shape == "cylinder":
         d, length = (v * MM for v in obj.size)
         rad = d / 2
@@ -39,22 +41,20 @@ def _object_xml(obj: ObjectSpec, friction: float) -> str:
         # rolling surface; the rounded ends overhang the 150 mm plates).
         half = max(length / 2 - rad, 1e-4)
         ixx = m * (3 * rad**2 + length**2) / 12
-        inertial = f'<inertial pos="0 0 0" mass="{m:.9g}" diaginertia="{_f(ixx, m * rad**2 / 2, ixx)}"/>'
-        geom = (f'<geom name="obj" type="capsule" size="{_f(rad, half)}" quat="0.7071068 0.7071068 0 0" '
-                f'friction="{fr}" contype="1" conaffinity="1" condim="{obj.condim}" mass="0"/>')
+        diag = (ixx, m * rad**2 / 2, ixx)
+        geom = (f'<geom name="obj" type="capsule" size="{_f(rad, half)}" '
+                f'quat="0.7071068 0.7071068 0 0" {common}/>')
     elif obj.shape == "disk":
         d, h = (v * MM for v in obj.size)
         rad = d / 2
         ixx = m * (3 * rad**2 + h**2) / 12
-        inertial = f'<inertial pos="0 0 0" mass="{m:.9g}" diaginertia="{_f(ixx, ixx, m * rad**2 / 2)}"/>'
-        geom = (f'<geom name="obj" type="cylinder" size="{_f(rad, h / 2)}" friction="{fr}" '
-                f'contype="1" conaffinity="1" condim="{obj.condim}" mass="0"/>')
+        diag = (ixx, ixx, m * rad**2 / 2)
+        geom = f'<geom name="obj" type="cylinder" size="{_f(rad, h / 2)}" {common}/>'
     else:
         a = obj.size[0] * MM
-        i = m * a * a / 6
-        inertial = f'<inertial pos="0 0 0" mass="{m:.9g}" diaginertia="{_f(i, i, i)}"/>'
-        geom = (f'<geom name="obj" type="box" size="{_f(a / 2, a / 2, a / 2)}" friction="{fr}" '
-                f'contype="1" conaffinity="1" condim="{obj.condim}" mass="0"/>')
+        diag = (m * a * a / 6,) * 3
+        geom = f'<geom name="obj" type="box" size="{_f(a / 2, a / 2, a / 2)}" {common}/>'
+    inertial = f'<inertial pos="0 0 0" mass="{m:.9g}" diaginertia="{_f(*diag)}"/>'
     return (f'<body name="object" pos="0 0 1"><freejoint name="object"/>{inertial}{geom}'
             f'<site name="obj_c" size="0.002"/></body>')
 
