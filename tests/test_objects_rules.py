@@ -1,0 +1,87 @@
+"""The trial protocol's pure rules and the runner's decisions that need no physics."""
+
+from __future__ import annotations
+
+import pytest
+
+from sim.objects import rules
+from sim.objects.grid import run_cell, tables
+from sim.objects.runner import TrialSpec, default_pattern, run_trial, start_offset
+from tilenode.errors import ParamError
+
+
+def test_passed_at_first_crossing_within_limit() -> None:
+    t = [0.0, 1.0, 2.0, 3.0]
+    assert rules.passed_at(t, [0, 100, 600, 700], [555] * 4, 20.0) == 2.0
+    assert rules.passed_at(t, [0, 100, 600, 700], [555] * 4, 1.5) is None
+    assert rules.passed_at(t, [0, 100, 555, 500], [555] * 4, 20.0) is None  # must exceed
+
+
+@pytest.mark.parametrize(("material", "spacing", "invalid"), [
+    (0, 240, False),     # no material: an open gap, tested by the paper
+    (50, 240, True),     # 50 < 90
+    (90, 240, False),    # exactly spans level tiles
+    (100, 250, False),
+    (100, 280, True),
+    (200, 340, False),
+])
+def test_invalid_cell_rule(material: float, spacing: float, invalid: bool) -> None:
+    assert rules.is_invalid(material, spacing) is invalid
+
+
+def test_consecutive_success_rule() -> None:
+    assert rules.consecutive_ok([True, True, True])
+    assert not rules.consecutive_ok([True, False, True, True])
+    assert rules.consecutive_ok([False, True, True, True])
+    assert rules.cell_status([True, True, False]) == rules.FAIL
+    assert rules.cell_status([True, True, True]) == rules.SUCCESS
+    assert not rules.can_still_pass([False], 3)
+    assert rules.can_still_pass([False], 4)
+    assert not rules.can_still_pass([True, False, True], 4)
+    assert rules.can_still_pass([True, True], 3)
+
+
+def test_parse_values_and_errors() -> None:
+    assert rules.parse_values("180:340:20", "spacing") == [180 + 20 * i for i in range(9)]
+    assert rules.parse_values("0:200:50", "material") == [0, 50, 100, 150, 200]
+    assert rules.parse_values("240", "spacing") == [240]
+    assert rules.parse_values("100,150", "material") == [100, 150]
+    for bad in ("a:b:c", "10:0:5", "0:10:0", "1:2", "", "-5"):
+        with pytest.raises(ParamError):
+            rules.parse_values(bad, "material")
+
+
+def test_table_layout() -> None:
+    st = {(0.0, 180.0): rules.FAIL, (0.0, 200.0): rules.SUCCESS, (50.0, 180.0): rules.INVALID,
+          (50.0, 200.0): rules.INFEASIBLE}
+    text = rules.table(st, [0.0, 50.0], [180.0, 200.0])
+    lines = text.splitlines()
+    assert lines[0].split() == ["L\\D", "180", "200"]
+    assert lines[1].split() == ["0", "✗", "✓"]
+    assert lines[2].split() == ["50", "Inv", "Inf"]
+
+
+def test_runner_decides_invalid_and_infeasible_without_physics() -> None:
+    inv = run_trial(TrialSpec("cylinder", "A", 240.0, 50.0))
+    assert inv.status == rules.INVALID and "cannot span" in inv.reason and not inv.t
+    # L = 50 spans D = 200 at rest, but A's height offsets need L >= 54 mm at any tilt
+    inf = run_trial(TrialSpec("cylinder", "A", 200.0, 50.0))
+    assert inf.status == rules.INFEASIBLE and "needs L" in inf.reason
+    cell = run_cell(TrialSpec("cylinder", "A", 240.0, 50.0), trials=3)
+    assert cell.status == rules.INVALID and cell.trials == []
+    assert "Inv" in tables([cell], [50.0], [240.0])["A"]
+
+
+def test_runner_inputs() -> None:
+    assert default_pattern("cylinder", 240, 100) == "A"
+    assert default_pattern("disk", 280, 150) == "S150_280"
+    with pytest.raises(ParamError):
+        default_pattern("cube", 250, 100)
+    with pytest.raises(ParamError):
+        run_trial(TrialSpec("cylinder", "Z", 240.0, 100.0))
+    with pytest.raises(ParamError):
+        run_trial(TrialSpec("cylinder", "A", 100.0, 100.0))  # plates would overlap
+    assert start_offset(None, 5.0) == (0.0, 0.0)
+    a, b = start_offset(1, 5.0), start_offset(2, 5.0)
+    assert a != b and all(abs(v) <= 5.0 for v in a + b)
+    assert start_offset(1, 5.0) == a
