@@ -49,8 +49,12 @@ def _common(p: argparse.ArgumentParser) -> None:
 def _spec(args: argparse.Namespace, pattern: str, spacing: float, material: float) -> Any:
     from sim.objects.runner import TrialSpec
 
+    from sim.objects.runner import PHI_MODES
+
     if not (math.isfinite(args.jitter) and 0 <= args.jitter <= 50):
         raise ParamError("jitter", args.jitter, "0 <= jitter <= 50 mm")
+    if args.phi not in PHI_MODES:
+        raise ParamError("phi", args.phi, "one of " + ", ".join(PHI_MODES))
     return TrialSpec(args.object, pattern, spacing, material, args.seed, args.duration,
                      args.phi, args.jitter)
 
@@ -98,11 +102,11 @@ def _trials(args: argparse.Namespace) -> int:
         raise ParamError("trials", args.trials, "3 <= trials <= 100")
     if not (1 <= args.workers <= 64):
         raise ParamError("workers", args.workers, "1 <= workers <= 64")
-    from sim.objects.runner import resolve_pattern
+    from tilenode.patterns import PRESETS
 
-    for n in names:  # validate names before spawning workers
-        if n not in __import__("tilenode.patterns").patterns.PRESETS:
-            resolve_pattern(n, 240.0, 100.0, args.phi)
+    for n in names:  # validate before spawning workers
+        if n not in PRESETS:
+            raise ParamError("patterns", n, "comma list of " + ", ".join(PRESETS))
     base = _spec(args, names[0], spacings[0], materials[0])
     bar = grid.progress_bar(len(names) * len(spacings) * len(materials))
     try:
