@@ -47,9 +47,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 def _spec(args: argparse.Namespace, pattern: str, spacing: float, material: float) -> Any:
-    from sim.objects.runner import TrialSpec
-
-    from sim.objects.runner import PHI_MODES
+    from sim.objects.runner import PHI_MODES, TrialSpec
 
     if not (math.isfinite(args.jitter) and 0 <= args.jitter <= 50):
         raise ParamError("jitter", args.jitter, "0 <= jitter <= 50 mm")
