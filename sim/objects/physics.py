@@ -62,6 +62,7 @@ class ArraySim:
         self._oq = m.jnt_qposadr[m.joint("object").id]
         self._ov = m.jnt_dofadr[m.joint("object").id]
         self._obody = m.body("object").id
+        self._plates = [m.body(f"plate{k}").id for k in range(n)]
         self._segs = world.segments(material)
         self._links = [[m.body(f"s{k}_{i}").id for i in range(self._segs)]
                        for k in range(n - 1)] if self._segs else []
@@ -101,8 +102,8 @@ class ArraySim:
         d, w = self.data, self.world
         pts = []
         for k in range(w.n_tiles):
-            pos = d.xpos[self.model.body(f"plate{k}").id]
-            rot = d.xmat[self.model.body(f"plate{k}").id].reshape(3, 3)
+            pos = d.xpos[self._plates[k]]
+            rot = d.xmat[self._plates[k]].reshape(3, 3)
             half = w.plate_edge * MM / 2
             pts.append([pos - half * rot[:, 0], pos + half * rot[:, 0]])
         xs, zs = [], []
