@@ -142,7 +142,9 @@ class ArraySim:
         """Settle, release the object at the centre of tile 0 (+ ``offset`` mm), run.
 
         Stops early (``stop_on_pass``) once the object passes the far edge
-        or lies on the floor.
+        or lies on the floor, and always when MuJoCo reports an unstable
+        step (``info["unstable_at"]``, s; NaN when stable; the state after it
+        is discarded).
         """
         mj, m, d, w = self._mj, self.model, self.data, self.world
         dt = m.opt.timestep
@@ -181,6 +183,9 @@ class ArraySim:
         floor_z = self.obj.rest_height + 3.0
         lag = 0.0
         n = 0
+        bad = mj.mjtWarning.mjWARN_BADQACC
+        d.warning[bad].number = 0
+        unstable = math.nan
         for n in range(steps + 1):
             if n % every == 0 or n == steps:
                 row = self._record(n * dt, far[n])
@@ -188,6 +193,10 @@ class ArraySim:
                 err = np.abs(q[n] - d.qpos[qa]).reshape(-1, 3)
                 lag = max(lag, float(np.max(np.hypot(err[:, 0], err[:, 1]))) / MM)
                 fell = row[2] < floor_z and not math.isfinite(row[3])
+                if d.warning[bad].number > 0:
+                    unstable = n * dt
+                    rec.pop()
+                    break
                 if stop_on_pass and (row[1] > row[4] or fell):
                     break
             drive_to(q[n], v[n], a[n])
@@ -195,7 +204,7 @@ class ArraySim:
         arr = np.array(rec)
         return Trajectory(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3], arr[:, 4], arr[:, 5],
                           steps=n, info={"timestep": dt, "links": float(self._segs),
-                                         "max_lag_mm": lag})
+                                         "max_lag_mm": lag, "unstable_at": unstable})
 
     def _record(self, t: float, far: float) -> tuple[float, ...]:
         d = self.data

@@ -139,11 +139,19 @@ def run_trial(spec: TrialSpec, world: WorldSpec = DEFAULT_WORLD) -> TrialResult:
     offset = start_offset(spec.seed, spec.jitter)
     t0, c0 = time.monotonic(), time.process_time()
     tr = ArraySim(obj, pat, spec.spacing, spec.material, world).run(spec.duration, offset)
+    for _ in range(2):  # an unstable step: retry with half the timestep
+        if math.isnan(tr.info["unstable_at"]):
+            break
+        world = dataclasses.replace(world, timestep=world.timestep / 2)
+        tr = ArraySim(obj, pat, spec.spacing, spec.material, world).run(spec.duration, offset)
     wall, cpu = time.monotonic() - t0, time.process_time() - c0
     passed = rules.passed_at(tr.t, tr.x, tr.far_edge, spec.duration)
     reason = ""
-    if passed is None:
+    if not math.isnan(tr.info["unstable_at"]):
+        reason = f"simulation unstable at t={tr.info['unstable_at']:.2f} s"
+    elif passed is None:
         reason = "fell off" if tr.z[-1] < obj.rest_height + 3 else "timeout"
+    info["timestep"] = world.timestep
     info["pattern"] = patterns.to_dict(pat)
     finite = tr.clearance[np.isfinite(tr.clearance)]
     return TrialResult(
