@@ -85,3 +85,34 @@ def test_runner_inputs() -> None:
     a, b = start_offset(1, 5.0), start_offset(2, 5.0)
     assert a != b and all(abs(v) <= 5.0 for v in a + b)
     assert start_offset(1, 5.0) == a
+
+
+def test_runner_reruns_an_unstable_simulation_at_half_the_timestep(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import numpy as np
+
+    from sim.objects import physics
+    from sim.objects.specs import WorldSpec
+
+    steps: list[float] = []
+
+    class FakeSim:
+        def __init__(self, obj: object, pattern: object, spacing: float, material: float,
+                     world: WorldSpec) -> None:
+            self.dt = world.timestep
+
+        def run(self, duration: float, offset: tuple[float, float]) -> physics.Trajectory:
+            steps.append(self.dt)
+            bad = float("nan") if len(steps) == 2 else 1.0
+            t = np.array([0.0, 1.0])
+            return physics.Trajectory(t, np.array([0.0, 600.0]), np.array([90.0, 90.0]),
+                                      np.array([20.0, 20.0]), np.array([555.0, 555.0]),
+                                      np.zeros(2), steps=500,
+                                      info={"timestep": self.dt, "max_lag_mm": 0.0,
+                                            "unstable_at": bad})
+
+    monkeypatch.setattr(physics, "ArraySim", FakeSim)
+    res = run_trial(TrialSpec("cylinder", "B", 240.0, 100.0))
+    assert steps == [0.002, 0.001]
+    assert res.status == rules.SUCCESS and res.planning["timestep"] == 0.001
