@@ -17,6 +17,7 @@ from tilenode.cli_util import run_cli
 SUBCOMMANDS = [
     "sim.cmd_runtime",
     "sim.cmd_analysis",
+    "sim.cmd_objects",
 ]
 
 
