@@ -21,6 +21,12 @@ def _children() -> list[int]:
         except OSError:
             continue
         if fields[1] == me and fields[0] != "Z":
+            try:
+                cmd = (stat.parent / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if b"resource_tracker" in cmd:  # multiprocessing's shared helper, lives on
+                continue
             out.append(int(stat.parent.name))
     return out
 

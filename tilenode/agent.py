@@ -264,6 +264,10 @@ class Agent:
             if c.mode != FAULT:
                 c.enter_fault("backend: " + ",".join(leg.faults or ("disconnected",)))
             return
+        if c.mode == FAULT and c.reason.startswith("backend:"):
+            # the device is back; it moves again only after an explicit re-arm
+            c.mode = HOLD
+            c.reason = "backend reconnected: re-arm to resume"
         stale = self.sync.stale(now)
         if not stale:
             self._clock_lost = False
@@ -381,6 +385,8 @@ class Agent:
 
     # ----- publishing ---------------------------------------------------
     def _share(self, t_next: float, next_pose: np.ndarray, meas: np.ndarray) -> None:
+        if not (np.all(np.isfinite(meas)) and np.all(np.isfinite(next_pose))):
+            return  # pose unknown (device not read yet): neighbours must not rely on us
         self._hb += 1
         payload = codec.encode({
             "id": self.config.tile_id, "index": list(self.config.index), "t": t_next,

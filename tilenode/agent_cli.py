@@ -13,6 +13,7 @@ from tilenode.cli_util import (
     run_cli,
     setup_logging,
 )
+from tilenode.backends.serial_util import add_serial_arguments
 from tilenode.zconfig import add_zenoh_args, options_from_args
 
 
@@ -21,9 +22,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--id", type=int, required=True, help="tile id (unique in the array)")
     p.add_argument("--index", required=True, help="grid index I,J (i east, j north)")
     p.add_argument("--backend", default="sim", choices=("sim", "serial"))
-    p.add_argument("--port", default="auto", help="serial port path, or auto")
-    p.add_argument("--serial-number", default=None, help="USB serial number (with --port auto)")
-    p.add_argument("--vid-pid", default=None, help="USB VID:PID (with --port auto)")
     p.add_argument("--rate", type=float, default=100.0, help="control tick rate in Hz")
     p.add_argument("--arm", action="store_true", help="arm by itself once ready")
     p.add_argument("--neighbour-timeout", type=float, default=0.12,
@@ -38,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="add S seconds to this agent's monotonic clock")
     t.add_argument("--test-clock-drift", type=float, default=0.0, metavar="PPM",
                    help="make this agent's clock run fast by PPM parts per million")
+    add_serial_arguments(p)
     add_array_args(p)
     add_zenoh_args(p)
     p.set_defaults(func=_run)
@@ -97,9 +96,10 @@ def make_backend(args: argparse.Namespace, config):  # -> Backend
         theta0, _ = kinematics.inverse(list(config.control.rest), config.geometry)
         return backends.create("sim", geometry=config.geometry, theta0=theta0,
                                clock=time.monotonic)
-    return backends.create("serial", geometry=config.geometry, port=args.port,
-                           serial_number=args.serial_number, vid_pid=args.vid_pid,
-                           tile_id=args.id)
+    from tilenode.backends.serial_util import serial_options
+
+    return backends.create("serial", geometry=config.geometry, tile_id=args.id,
+                           **serial_options(args))
 
 
 def _run(args: argparse.Namespace) -> int:

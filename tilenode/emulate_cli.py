@@ -1,7 +1,9 @@
 """``tilenode emulate``: a tile's firmware behind a pseudo-terminal.
 
 Prints the port path, then runs until Ctrl-C or SIGTERM (exit 0). Connect
-an agent with ``tilenode --backend serial --port <path>``.
+an agent with ``tilenode --backend serial --port <path>``. SIGUSR1 pretends
+to unplug the cable (closes the pty), SIGUSR2 plugs it back in (a new pty,
+its path printed, and the ``--link`` symlink updated).
 """
 
 from __future__ import annotations
@@ -86,6 +88,10 @@ def run(args: argparse.Namespace) -> int:
         done.set()
 
     old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    # pretend to unplug / replug the USB cable from a shell: kill -USR1 / -USR2 <pid>
+    old[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, lambda *_: emu.unplug())
+    old[signal.SIGUSR2] = signal.signal(signal.SIGUSR2, lambda *_: print(
+        emu.replug(), flush=True))
     try:
         emu.start()
         print(emu.path, flush=True)

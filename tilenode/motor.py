@@ -29,15 +29,15 @@ Array = NDArray[np.float64]
 class MotorConfig:
     """Gains and limits of the leg controllers (rad, s).
 
-    Defaults: position loop kp 30 1/s, ki 0; velocity loop kp 80 1/s, ki 1600 1/s²
-    (critically damped inner loop, poles at −40 1/s);
+    Defaults: position loop kp 30 1/s, ki 0; velocity loop kp 80 1/s, ki 0 (the model has
+    no load torque to reject, and an I term only adds overshoot and a slow tail);
     max_speed 3 rad/s, max_accel 60 rad/s², inner rate 1 kHz, watchdog 0.1 s.
     """
 
     pos_kp: float = 30.0
     pos_ki: float = 0.0
     vel_kp: float = 80.0
-    vel_ki: float = 1600.0
+    vel_ki: float = 0.0
     max_speed: float = 3.0
     max_accel: float = 60.0
     substep: float = 0.001
@@ -63,6 +63,7 @@ class MotorModel:
         self._pos_i = np.zeros(3)
         self._vel_i = np.zeros(3)
         self._since_setpoint = 0.0
+        self._stopping = True
 
     def set_target(self, theta: ArrayLike) -> None:
         """New leg-angle setpoint (rad), clamped to the leg limits; resets the watchdog."""
@@ -90,14 +91,22 @@ class MotorModel:
             self._since_setpoint += h
             if self.holding or self.watchdog_tripped:
                 v_set = np.zeros(3)
-                self._pos_i[:] = 0.0
+                if self._pos_i.any() or not self._stopping:
+                    # entering a stop: the integrators belong to the old setpoint
+                    self._pos_i[:] = 0.0
+                    self._vel_i[:] = 0.0
+                    self._stopping = True
             else:
+                self._stopping = False
                 err = self.target - self.theta
                 self._pos_i += err * h
                 v_set = np.clip(cfg.pos_kp * err + cfg.pos_ki * self._pos_i,
                                 -cfg.max_speed, cfg.max_speed)
             verr = v_set - self.speed
-            self._vel_i = np.clip(self._vel_i + verr * h, -1.0, 1.0)
+            # conditional integration (anti-windup): integrate only while not saturated
+            trial = self._vel_i + verr * h
+            raw = cfg.vel_kp * verr + cfg.vel_ki * trial
+            self._vel_i = np.where(np.abs(raw) < cfg.max_accel, trial, self._vel_i)
             acc = np.clip(cfg.vel_kp * verr + cfg.vel_ki * self._vel_i,
                           -cfg.max_accel, cfg.max_accel)
             self.speed = np.clip(self.speed + acc * h, -cfg.max_speed, cfg.max_speed)
