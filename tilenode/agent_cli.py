@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from tilenode.backends.serial_util import add_serial_arguments
 from tilenode.cli_util import (
     CliError,
     add_array_args,
@@ -13,7 +14,6 @@ from tilenode.cli_util import (
     run_cli,
     setup_logging,
 )
-from tilenode.backends.serial_util import add_serial_arguments
 from tilenode.zconfig import add_zenoh_args, options_from_args
 
 
