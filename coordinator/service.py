@@ -91,6 +91,7 @@ class Coordinator:
             self._clock_pub, self._pattern_pub, self._error_pub, self._roster_pub,
             session.declare_subscriber(k.pattern_set, inbox.callback),
             session.declare_queryable(k.pattern, self._on_query),
+            session.declare_queryable(k.clock_sync, self._on_sync),
             session.liveliness().declare_subscriber(f"{k.prefix}/tile/*/alive", inbox.callback,
                                                     history=True),
             session.liveliness().declare_token(k.coordinator_alive),
@@ -100,6 +101,18 @@ class Coordinator:
         # runs on a Zenoh thread; replying is non-blocking
         if self.book.active is not None:
             query.reply(self.keys.pattern, self.pattern_message())
+
+    def _on_sync(self, query: Any) -> None:
+        """Answer a timestamped exchange ``{"t1": ...}`` with ``{"t1": ..., "t": array time}``
+        (on a Zenoh thread, at once)."""
+        try:
+            req = codec.decode_map(query.payload.to_bytes()) if query.payload else {}
+        except ParamError:
+            req = {}
+        t1 = req.get("t1")
+        query.reply(self.keys.clock_sync, codec.encode({
+            "t1": t1 if codec.finite(t1) else None, "t": self.array_time(),
+            "epoch": self.epoch}))
 
     async def _clock_task(self, stop: asyncio.Event) -> None:
         period = 1.0 / self.config.clock_hz

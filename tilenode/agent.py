@@ -37,6 +37,8 @@ log = logging.getLogger(__name__)
 
 #: s of uninterrupted heartbeats from a neighbour before a tile arms next to it
 STEADY = 0.3
+#: s between timestamped clock exchanges with the coordinator
+SYNC_PERIOD = 0.5
 
 
 @dataclass(frozen=True)
@@ -109,16 +111,24 @@ class Agent:
         self._clock_lost = False
         self._last_now: float | None = None
         self._steady_since: dict[str, float] = {}
+        self._next_sync = 0.0
         self._session: Any = None
         self._pubs: dict[str, Any] = {}
 
     # ----- lifecycle ----------------------------------------------------
-    async def run(self, stop: asyncio.Event) -> int:
-        """Run until ``stop`` is set; then ramp to rest, withdraw and close. Returns 0."""
+    async def run(self, stop: asyncio.Event, session: Any = None) -> int:
+        """Run until ``stop`` is set; then ramp to rest, withdraw and close. Returns 0.
+
+        With ``session`` (shared by several agents in one process) the agent uses it and
+        leaves it open; otherwise it opens and closes its own.
+        """
         loop = asyncio.get_running_loop()
         inbox = Inbox(loop, clock=self.clock)
+        self._inbox = inbox
         await self.backend.open()
-        session = await open_session(self.config.zenoh, stop)
+        own = session is None
+        if own:
+            session = await open_session(self.config.zenoh, stop)
         if session is None:
             await self.backend.close()
             return 0
@@ -129,9 +139,24 @@ class Agent:
             await self._shutdown(inbox)
         finally:
             self._undeclare()
-            await close_session(session)
+            if own:
+                await close_session(session)
             await self.backend.close()
         return 0
+
+    def _sync_request(self, now: float) -> None:
+        """Start a timestamped clock exchange with the coordinator (non-blocking)."""
+        inbox = self._inbox
+
+        def on_reply(reply: Any) -> None:
+            if reply.ok is not None:
+                inbox.callback(reply.ok)
+
+        try:
+            self._session.get(self.keys.clock_sync, on_reply,
+                              payload=codec.encode({"t1": now}), timeout=1.0)
+        except Exception as e:  # a closing session: the next tick tries again
+            log.debug("clock exchange: %s", e)
 
     def _declare(self, session: Any, inbox: Inbox) -> None:
         import zenoh
@@ -179,6 +204,9 @@ class Agent:
                     pass
             now = self.clock()
             self.lateness = now - deadline
+            if now >= self._next_sync:
+                self._next_sync = now + SYNC_PERIOD
+                self._sync_request(now)
             if sched.missed(now):
                 self.stats["overruns"] += 1
                 overruns += 1
@@ -302,6 +330,11 @@ class Agent:
             data = codec.decode_map(msg.payload)
             if msg.key == k.clock:
                 self._on_clock(data, msg.received)
+            elif msg.key == k.clock_sync:
+                t1, t = data.get("t1"), data.get("t")
+                if codec.finite(t1) and codec.finite(t) and data.get("epoch") in (
+                        None, self.sync.epoch):
+                    self.sync.observe_exchange(float(t1), float(t), msg.received)
             elif msg.key == k.pattern:
                 epoch = data.get("epoch")
                 if epoch is not None and epoch != self._pattern_epoch:

@@ -17,12 +17,14 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class ClockConfig:
-    """Window (number of messages), slew rate (s of offset per s) and step limit (s)."""
+    """Window (number of messages), slew rate (s of offset per s), step limit (s), clock
+    timeout (s) and settling time (s)."""
 
     window: int = 40
     slew: float = 0.005
     step_limit: float = 0.25
     timeout: float = 0.3
+    settle: float = 1.0  # s after the first message during which corrections apply at once
 
 
 class ClockSync:
@@ -39,6 +41,9 @@ class ClockSync:
         self.epoch: int | None = None
         self.jumps = 0
         self._disagree = 0
+        self._settle_until = float("-inf")
+        self._exchanges: collections.deque[tuple[float, float, float]] = collections.deque(
+            maxlen=16)
 
     @property
     def synced(self) -> bool:
@@ -51,6 +56,7 @@ class ClockSync:
         """
         if epoch is not None and epoch != self.epoch:
             self._samples.clear()
+            self._exchanges.clear()
             self.epoch = epoch
             if self.offset is not None and abs((array_time - received) - self.offset) > \
                     self.config.step_limit:
@@ -71,10 +77,36 @@ class ClockSync:
         if self.offset is None:
             self.offset = max(r for _, r in self._samples)
             self._last_update = received
+            self._settle_until = received + self.config.settle
         return True
 
+    def observe_exchange(self, sent: float, array_time: float, received: float) -> None:
+        """A timestamped round trip: request sent at local ``sent``, answered with the
+        coordinator's ``array_time``, reply received at local ``received`` (s).
+
+        Its offset estimate is ``array_time − (sent + received)/2`` with an error of at
+        most half the round trip; the exchange with the shortest round trip wins.
+        """
+        rtt = received - sent
+        if not (0.0 <= rtt < 1.0):
+            return
+        if self._exchanges and self._exchanges[-1][2] > received:
+            self._exchanges.clear()  # our clock went backwards: start again
+        self._exchanges.append((rtt, array_time - 0.5 * (sent + received), received))
+
+    def _best_exchange(self) -> tuple[float, float, float] | None:
+        if not self._exchanges:
+            return None
+        newest = self._exchanges[-1][2]
+        recent = [e for e in self._exchanges if newest - e[2] < 10.0]
+        return min(recent, key=lambda e: e[0])
+
     def estimate(self) -> float | None:
-        """Current window estimate (s): the max of t − m over the window."""
+        """Current estimate (s): the shortest-round-trip exchange if any, else the max of
+        t − m over the one-way window."""
+        best = self._best_exchange()
+        if best is not None:
+            return best[1]
         return max((r for _, r in self._samples), default=None)
 
     def advance(self, now: float) -> float | None:
@@ -84,12 +116,19 @@ class ClockSync:
             return self.offset
         dt = max(0.0, now - (self._last_update or now))
         self._last_update = now
+        if now < self._settle_until:  # just synced, not yet moving: take the estimate as is
+            self.offset = est
+            return self.offset
         limit = self.config.slew * dt
         self.offset += max(-limit, min(limit, est - self.offset))
         return self.offset
 
     def uncertainty(self) -> float:
-        """Spread (s) between the best and the median sample in the window."""
+        """Error bound (s): half the best round trip, or (one-way only) the spread between
+        the best and the median sample in the window."""
+        best = self._best_exchange()
+        if best is not None:
+            return 0.5 * best[0]
         vals = sorted(r for _, r in self._samples)
         if len(vals) < 2:
             return float("inf")

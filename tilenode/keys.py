@@ -4,6 +4,7 @@
 key                             what
 ==============================  =========================================================
 ``dms/clock``                   coordinator → all: array time, at a steady rate
+``dms/clock/sync``              queryable of the coordinator: timestamped clock exchanges
 ``dms/pattern``                 the active pattern (put on change; also a queryable)
 ``dms/pattern/set``             anyone → coordinator: partial update (JSON or msgpack map)
 ``dms/pattern/error``           coordinator → anyone: a rejected update, with the reason
@@ -40,6 +41,10 @@ class Keys:
     @property
     def clock(self) -> str:
         return f"{self.prefix}/clock"
+
+    @property
+    def clock_sync(self) -> str:
+        return f"{self.prefix}/clock/sync"
 
     @property
     def pattern(self) -> str:

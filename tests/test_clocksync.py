@@ -1,0 +1,104 @@
+"""Array-time estimation: delay robustness, exchanges, slewing, jumps, wall-clock independence."""
+
+from __future__ import annotations
+
+import ast
+import random
+from pathlib import Path
+
+import pytest
+
+from tilenode.clocksync import ClockConfig, ClockSync
+from tilenode.scheduler import Deadlines
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def feed(sync: ClockSync, offset: float, start: float, n: int, rate: float = 20.0,
+         delay=lambda: 0.0) -> float:
+    m = start
+    for _ in range(n):
+        m += 1.0 / rate
+        sync.observe(m + offset - 0.0, m + delay())
+        sync.advance(m)
+    return m
+
+
+def test_one_way_estimate_picks_the_least_delayed_message() -> None:
+    rng = random.Random(1)
+    sync = ClockSync()
+    feed(sync, 100.0, 0.0, 60, delay=lambda: 0.0005 + rng.expovariate(1 / 0.003))
+    # true offset is 100 s; delays are ≥ 0.5 ms: the estimate is within ~1 ms of 100 − 0.5 ms
+    assert sync.offset == pytest.approx(100.0 - 0.0005, abs=1e-3)
+
+
+def test_exchange_estimate_has_half_rtt_error_bound() -> None:
+    sync = ClockSync()
+    m = feed(sync, 50.0, 0.0, 10, delay=lambda: 0.004)  # one-way: biased by 4 ms
+    for rtt in (0.010, 0.002, 0.006):
+        sync.observe_exchange(m, m + rtt / 2 + 50.0, m + rtt)
+        m += 0.1
+    assert sync.estimate() == pytest.approx(50.0, abs=1e-9)
+    assert sync.uncertainty() == pytest.approx(0.001)
+
+
+def test_small_corrections_are_slewed_never_stepped() -> None:
+    sync = ClockSync(ClockConfig(settle=0.0))
+    m = feed(sync, 10.0, 0.0, 40)
+    offsets = []
+    for _ in range(200):  # the coordinator's time moves 20 ms ahead
+        m += 0.05
+        sync.observe(m + 10.02, m)
+        offsets.append(sync.advance(m))
+    steps = [b - a for a, b in zip(offsets, offsets[1:], strict=False)]
+    assert max(steps) <= 0.005 * 0.05 + 1e-12  # ≤ slew × interval
+    assert offsets[-1] == pytest.approx(10.02, abs=1e-6)
+
+
+def test_a_large_jump_is_refused_after_three_messages() -> None:
+    sync = ClockSync()
+    m = feed(sync, 0.0, 0.0, 40)
+    results = []
+    for _ in range(3):
+        m += 0.05
+        results.append(sync.observe(m + 3600.0, m))
+    assert results == [True, True, False]
+    assert sync.offset == pytest.approx(0.0, abs=1e-3)  # never applied as a phase step
+    assert sync.jumps == 1
+
+
+def test_one_late_message_is_only_delay() -> None:
+    sync = ClockSync()
+    m = feed(sync, 0.0, 0.0, 40)
+    assert sync.observe(m + 0.05 - 0.4, m + 0.05)  # 400 ms late, once
+    assert sync.jumps == 0
+
+
+def test_deadlines_skip_missed_ticks_without_burst() -> None:
+    d = Deadlines(0.01, 0.0)
+    t = d.next_deadline(0.0, 5.0)
+    ticks = [t]
+    now = t + 0.05  # a 50 ms stall
+    for _ in range(5):
+        nxt = d.next_deadline(now, 5.0)
+        ticks.append(nxt)
+        now = nxt
+    gaps = [b - a for a, b in zip(ticks, ticks[1:], strict=False)]
+    assert gaps[0] >= 0.05  # re-phased to the next future deadline
+    assert all(g == pytest.approx(0.01) for g in gaps[1:])
+    # deadlines stay on the array-time grid (t + offset a multiple of the period)
+    assert all(abs(((x + 5.0) / 0.01) - round((x + 5.0) / 0.01)) < 1e-6 for x in ticks[1:])
+
+
+@pytest.mark.parametrize("package", ["tilenode", "coordinator"])
+def test_no_wall_clock_in_timing_code(package: str) -> None:
+    """Timeouts and schedules use monotonic clocks: a wall-clock step of ±1 s or ±1 h
+    cannot change them, because no runtime module reads the wall clock."""
+    offenders = []
+    for path in (ROOT / package).rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and node.attr in ("time", "time_ns") and \
+                    isinstance(node.value, ast.Name) and node.value.id == "time":
+                offenders.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+    assert not offenders, offenders
