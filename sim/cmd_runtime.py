@@ -59,6 +59,8 @@ def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
     p.add_argument("--prefix", default="dms")
     p.add_argument("--no-arm", action="store_true", help="do not arm the tiles at start")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
+    p.add_argument("--agents-per-process", type=int, default=1, metavar="N",
+                   help="host N simulated agents per process (default 1: one process each)")
     p.add_argument("--heartbeat-timeout", type=float, default=0.5,
                    help="s of neighbour silence before a simulated tile holds (default 0.5: a "
                         "busy desktop can stall a process longer than the 0.12 s used for "
@@ -72,12 +74,15 @@ def _config(args: argparse.Namespace):
     arrayspec.uniform(args.spacing, args.material, args.grid)  # validates, raises ParamError
     if args.duration is not None and not 0 < args.duration <= 86400:
         raise ParamError("duration", args.duration, "0 < duration <= 86400 s")
+    if not 1 <= args.agents_per_process <= 1000:
+        raise ParamError("agents-per-process", args.agents_per_process, "1..1000")
     if not 0.02 <= args.heartbeat_timeout <= 60:
         raise ParamError("heartbeat-timeout", args.heartbeat_timeout, "0.02..60 s")
     return SpawnConfig(grid=args.grid, pattern=args.pattern, spacing=args.spacing,
                        material=args.material, rate=args.rate, port=args.port,
                        prefix=args.prefix, arm=not args.no_arm,
-                       tile_args=("--neighbour-timeout", str(args.heartbeat_timeout)))
+                       tile_args=("--neighbour-timeout", str(args.heartbeat_timeout)),
+                       agents_per_process=args.agents_per_process)
 
 
 def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:

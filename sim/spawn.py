@@ -43,6 +43,7 @@ class SpawnConfig:
     coordinator_args: tuple[str, ...] = ()
     log_dir: str | None = None
     router: bool = False  # a separate router process; the coordinator becomes its client
+    agents_per_process: int = 1  # > 1: ``tilenode group`` processes of that many agents
     env: dict[str, str] = field(default_factory=dict)
 
 
@@ -108,8 +109,21 @@ class ArrayProcesses:
         if self.config.router:
             self.start_router()
         self.start_coordinator()
-        for tid in self.tiles:
-            self.start_tile(tid)
+        n = self.config.agents_per_process
+        if n <= 1:
+            for tid in self.tiles:
+                self.start_tile(tid)
+            return
+        ids = sorted(self.tiles)
+        for k in range(0, len(ids), n):
+            chunk = ids[k:k + n]
+            c = self.config
+            proc = self._popen(f"group{k // n}", [
+                "-m", "tilenode", "group", "--tiles", f"{chunk[0]}-{chunk[-1]}",
+                "--connect", self.endpoint, "--rate", str(c.rate), *self.geometry_args(),
+                *(["--arm"] if c.arm else []), *c.tile_args])
+            for tid in chunk:
+                self.agents[tid] = proc
 
     def _wait_listening(self, timeout: float, proc: subprocess.Popen[bytes] | None,
                         name: str) -> None:
@@ -145,7 +159,8 @@ class ArrayProcesses:
     def stop(self, timeout: float = 8.0) -> dict[str, int | None]:
         """SIGTERM every tile, then the coordinator; SIGKILL what does not exit."""
         codes: dict[str, int | None] = {}
-        for p in self.agents.values():
+        procs = {id(p): p for p in self.agents.values()}  # a group process hosts many tiles
+        for p in procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
         end = time.monotonic() + timeout

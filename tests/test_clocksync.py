@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import itertools
 import random
 from pathlib import Path
 
@@ -50,7 +51,7 @@ def test_small_corrections_are_slewed_never_stepped() -> None:
         m += 0.05
         sync.observe(m + 10.02, m)
         offsets.append(sync.advance(m))
-    steps = [b - a for a, b in zip(offsets, offsets[1:], strict=False)]
+    steps = [b - a for a, b in itertools.pairwise(offsets)]
     assert max(steps) <= 0.005 * 0.05 + 1e-12  # ≤ slew × interval
     assert offsets[-1] == pytest.approx(10.02, abs=1e-6)
 
@@ -83,7 +84,7 @@ def test_deadlines_skip_missed_ticks_without_burst() -> None:
         nxt = d.next_deadline(now, 5.0)
         ticks.append(nxt)
         now = nxt
-    gaps = [b - a for a, b in zip(ticks, ticks[1:], strict=False)]
+    gaps = [b - a for a, b in itertools.pairwise(ticks)]
     assert gaps[0] >= 0.05  # re-phased to the next future deadline
     assert all(g == pytest.approx(0.01) for g in gaps[1:])
     # deadlines stay on the array-time grid (t + offset a multiple of the period)

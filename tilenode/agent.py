@@ -28,6 +28,7 @@ from tilenode.control import ACTIVE, FAULT, HOLD, ControlConfig, Controller, Nei
 from tilenode.errors import ParamError
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.keys import Keys
+from tilenode.kinematics1 import forward1
 from tilenode.patterns import Versioned
 from tilenode.scheduler import Deadlines
 from tilenode.zconfig import ZenohOptions
@@ -245,7 +246,7 @@ class Agent:
         offset = self.sync.advance(now)
         t = None if offset is None else now + offset
         leg = self.backend.read()
-        meas = kin.forward(leg.theta, self.config.geometry)
+        meas = np.array(forward1(tuple(leg.theta), self.config.geometry))
         self._check_health(now, leg)
         if t is None:
             self._publish(now, None, leg, None, meas)

@@ -1,4 +1,5 @@
-"""``tilenode``: run one tile agent, or ``tilenode emulate`` a tile's firmware on a pty."""
+"""``tilenode``: run one tile agent; ``tilenode group`` runs several in one process;
+``tilenode emulate`` emulates a tile's firmware on a pty."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import sys
 #: Subcommands dispatched by their first argument; anything else runs an agent.
 SUBCOMMANDS = {
     "emulate": "tilenode.emulate_cli",
+    "group": "tilenode.group_cli",
 }
 
 

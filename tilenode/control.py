@@ -22,13 +22,27 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from tilenode import kinematics as kin
 from tilenode.arrayspec import LinkSpec
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.kinematics1 import alpha1, alpha_corners, corners1, forward1, inverse1, shifted
 from tilenode.patterns import Versioned, phase_index
 from tilenode.ramps import blend_poses, smoothstep, trapezoid_step
 
 Array = NDArray[np.float64]
+
+def _fk(theta: Array, geometry: TileGeometry) -> Array:
+    return np.array(forward1(tuple(theta), geometry))
+
+
+def _ik(pose: Array, geometry: TileGeometry) -> tuple[Array, bool]:
+    theta, ok = inverse1(tuple(pose), geometry)
+    return (np.full(3, np.nan) if theta is None else np.array(theta)), ok
+
+
+def _distinct(poses: Array) -> list[Array]:
+    """The neighbour's next and current pose, once if they coincide."""
+    return [poses[0]] if float(np.max(np.abs(poses[0] - poses[1]))) < 1e-9 else list(poses)
+
 
 STARTING, INACTIVE, ACTIVE, HOLD, FAULT = "starting", "inactive", "active", "hold", "fault"
 MODES = (STARTING, INACTIVE, ACTIVE, HOLD, FAULT)
@@ -156,7 +170,7 @@ class Controller:
 
     def _start_ramp(self, t: float, theta_meas: Array) -> None:
         self.theta_cmd = np.asarray(theta_meas, float).copy()
-        self.cmd = kin.forward(self.theta_cmd, self.geometry)
+        self.cmd = _fk(self.theta_cmd, self.geometry)
         self._arm_from = (t, self.theta_cmd.copy())
         self._arm_duration = 0.0  # computed on the first tick from the distance
 
@@ -190,7 +204,7 @@ class Controller:
         return k
 
     def _pose_of(self, v: Versioned, t: float) -> Array:
-        return v.pattern.pose(t, self._k(v))
+        return np.array(v.pattern.pose1(t, self._k(v)))
 
     def tick(self, t: float, dt: float, theta_meas: Array, neighbours: dict[str, Neighbour],
              meas_pose: Array | None = None) -> TickResult:
@@ -201,7 +215,7 @@ class Controller:
         target = self.pattern_pose(t)
         version = self.current.version if self.current else 0
         if meas_pose is None:
-            meas_pose = kin.forward(theta_meas, self.geometry)
+            meas_pose = _fk(theta_meas, self.geometry)
         if self.mode == STARTING and target is not None:
             self.mode = INACTIVE
             self.reason = "not armed"
@@ -214,23 +228,23 @@ class Controller:
                               self._alphas(meas_pose, neighbours), self.reason, version)
         if self.theta_cmd is None:
             self._start_ramp(t, theta_meas)
-        theta_t, ok = kin.inverse(target, self.geometry)
+        theta_t, ok = _ik(target, self.geometry)
         if not ok:
             return self._hold_last(t, neighbours, version, "target outside the workspace")
         theta_t = self._arm_ramp(t, theta_t)
         theta_new = self._limit_speed(theta_t, dt)
-        pose_new = kin.forward(theta_new, self.geometry) if not np.allclose(
-            theta_new, theta_t, atol=1e-9) else target
+        limited = float(np.max(np.abs(theta_new - theta_t))) > 1e-9
+        pose_new = _fk(theta_new, self.geometry) if limited else target
         pose_new = np.asarray(pose_new, float)
         chosen, alphas, why = self._safe_choice(pose_new, neighbours)
         if chosen is None:
             return self._hold_last(t, neighbours, version, why)
         if chosen is not pose_new:
-            theta_c, ok = kin.inverse(chosen, self.geometry)
+            theta_c, ok = _ik(chosen, self.geometry)
             if not ok:
                 return self._hold_last(t, neighbours, version, why)
             theta_new = self._limit_speed(theta_c, dt)
-            pose_new = kin.forward(theta_new, self.geometry)
+            pose_new = _fk(theta_new, self.geometry)
         self._speed = (theta_new - self.theta_cmd) / dt if self.theta_cmd is not None else \
             np.zeros(3)
         self.theta_cmd, self.cmd = theta_new, pose_new
@@ -275,7 +289,7 @@ class Controller:
             link = self.links.get(d)
             if link is None:
                 continue
-            out[d] = float(kin.alpha(pose, nb.pose, link.offset, g.plate_edge, g.plate_height))
+            out[d] = alpha1(pose, nb.pose, link.offset, g.plate_edge, g.plate_height)
         return out
 
     def _safe_choice(self, pose: Array, neighbours: dict[str, Neighbour],
@@ -292,10 +306,18 @@ class Controller:
         limit = np.array([self.links[d].material for d in dirs]) + self.config.tolerance
         g = self.geometry
 
+        # each neighbour pose's corners once per tick, shifted into our frame
+        e, h = g.plate_edge, g.plate_height
+        theirs = [[shifted(corners1(o, e, h), off) for o in _distinct(oo)]
+                  for oo, off in zip(others, offs, strict=True)]
+
         def worst_alpha(cands: Array) -> Array:  # (C, 3) → worst α per link (C, N)
-            a = kin.alpha(cands[:, None, None, :], others[None], offs[None, :, None, :],
-                          g.plate_edge, g.plate_height)
-            return a.max(axis=-1)
+            out = np.empty((len(cands), len(theirs)))
+            for ci, c in enumerate(cands):
+                mine = corners1(c, e, h)
+                for ni, cs in enumerate(theirs):
+                    out[ci, ni] = max(alpha_corners(mine, cb) for cb in cs)
+            return out
 
         first = worst_alpha(pose[None, :])[0]
         alphas0 = {d: float(first[i]) for i, d in enumerate(dirs)}
@@ -333,18 +355,18 @@ class Controller:
         if self.theta_cmd is None:
             self.theta_cmd = np.asarray(theta_meas, float).copy()
             self._speed = np.zeros(3)
-        rest_theta, ok = kin.inverse(np.asarray(cfg.rest, float), self.geometry)
+        rest_theta, ok = _ik(np.asarray(cfg.rest, float), self.geometry)
         if not ok:
             rest_theta = self.theta_cmd
         th, v = trapezoid_step(self.theta_cmd, self._speed, rest_theta, cfg.ramp_speed,
                                cfg.ramp_accel, dt)
-        pose = kin.forward(th, self.geometry)
+        pose = _fk(th, self.geometry)
         chosen, alphas, why = self._safe_choice(pose, neighbours)
         if chosen is not pose:
             # a neighbour is in the way: stop this step (decelerate within a_max)
             v = self._speed - np.clip(self._speed, -cfg.ramp_accel * dt, cfg.ramp_accel * dt)
             th = self.theta_cmd + v * dt
-            pose = kin.forward(th, self.geometry)
+            pose = _fk(th, self.geometry)
             alphas = self._alphas(pose, neighbours)
         self.theta_cmd, self._speed, self.cmd = th, v, pose
         done = bool(np.all(np.abs(th - rest_theta) < 1e-4) and np.all(np.abs(v) < 1e-6))

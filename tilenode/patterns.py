@@ -138,6 +138,12 @@ class SinePattern:
         r = self.r0 + self.h_max * np.sin(TWO_PI * self.f_h * t + self.ph_h + k * self.p_h)
         return np.stack(np.broadcast_arrays(np.asarray(self.delta, float), phi, r), axis=-1)
 
+    def pose1(self, t: float, k: float = 0.0) -> tuple[float, float, float]:
+        """:meth:`pose` for one scalar time and phase index, in plain ``math`` (hot path)."""
+        phi = self.phi_max * math.sin(TWO_PI * self.f_s * t + self.ph_s + k * self.p_s)
+        r = self.r0 + self.h_max * math.sin(TWO_PI * self.f_h * t + self.ph_h + k * self.p_h)
+        return (float(self.delta), phi, r)
+
     def period(self) -> float:
         """Common period (s) of the tilt and height oscillations."""
         return common_period([self.f_s, self.f_h if self.h_max > 0 else 0.0])
@@ -221,6 +227,11 @@ class StatesPattern:
         phi = phi_a + (phi_b - phi_a) * w
         r = r_a + (r_b - r_a) * w + self.vib_a * np.sin(TWO_PI * self.vib_f * t)
         return np.stack(np.broadcast_arrays(np.asarray(self.delta, float), phi, r), axis=-1)
+
+    def pose1(self, t: float, k: float = 0.0) -> tuple[float, float, float]:
+        """:meth:`pose` for one scalar time and phase index."""
+        p = self.pose(t, k)
+        return (float(p[0]), float(p[1]), float(p[2]))
 
     def period(self) -> float:
         """Common period (s): the 6-state cycle and the vibration."""

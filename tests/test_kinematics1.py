@@ -1,0 +1,55 @@
+"""The single-pose kinematics agree with the vectorised ones."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tilenode import kinematics as kin
+from tilenode.kinematics1 import alpha1, corners1, forward1, inverse1
+from tilenode.patterns import SinePattern
+
+theta = st.tuples(*[st.floats(0.0, 7 * math.pi / 18)] * 3)
+pose = st.tuples(st.floats(-math.pi, math.pi), st.floats(-0.6, 0.6), st.floats(20.0, 125.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(theta)
+def test_forward1_matches_forward(th) -> None:
+    assert np.allclose(forward1(th), kin.forward(np.array(th)), atol=1e-9)
+
+
+@settings(max_examples=300, deadline=None)
+@given(pose)
+def test_inverse1_matches_inverse(p) -> None:
+    t1, ok1 = inverse1(p)
+    t, ok = kin.inverse(np.array(p))
+    assert ok1 == bool(ok)
+    if t1 is not None:
+        assert np.allclose(t1, t, atol=1e-9)
+    else:
+        assert np.isnan(t).any()
+
+
+@settings(max_examples=300, deadline=None)
+@given(pose, pose, st.sampled_from([(240.0, 0.0), (0.0, 200.0), (-300.0, 0.0), (170.0, 170.0)]),
+       st.floats(0.0, 20.0))
+def test_alpha1_and_corners1_match(pa, pb, off, height) -> None:
+    assert np.allclose(corners1(pa, 150.0, height), kin.plate_corners(np.array(pa), 150.0,
+                                                                      height), atol=1e-9)
+    assert alpha1(pa, pb, off, 150.0, height) == pytest.approx(
+        float(kin.alpha(np.array(pa), np.array(pb), off, 150.0, height)), abs=1e-9)
+
+
+def test_forward1_of_unknown_legs_is_nan() -> None:
+    assert all(math.isnan(x) for x in forward1((math.nan, 0.3, 0.3)))
+
+
+@given(st.floats(0, 100), st.floats(-3, 3))
+def test_sine_pose1_matches_pose(t, k) -> None:
+    p = SinePattern(f_s=0.3, f_h=0.7, p_s=1.0, p_h=-0.4, h_max=10.0, delta=0.5)
+    assert np.allclose(p.pose1(t, k), p.pose(t, k), atol=1e-12)

@@ -1,0 +1,116 @@
+"""Single-pose kinematics in plain ``math``, for the agents' per-tick hot path.
+
+Same conventions and results as :mod:`tilenode.kinematics` (the tests check
+agreement to 1e-9), but for one pose at a time: numpy's per-call overhead is
+ten times the arithmetic for a single pose, and every tile evaluates these
+a hundred times a second. Vectorised analysis keeps using
+:mod:`tilenode.kinematics`.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.kinematics import _LIMIT_TOL
+
+Pose = tuple[float, float, float]
+Vec = tuple[float, float, float]
+
+
+@functools.lru_cache(maxsize=16)
+def _units(geometry: TileGeometry) -> tuple[tuple[float, float], ...]:
+    return tuple((math.cos(a), math.sin(a)) for a in geometry.leg_azimuths)
+
+
+def forward1(theta: tuple[float, float, float] | list[float],
+             geometry: TileGeometry = DEFAULT_GEOMETRY) -> Pose:
+    """Leg angles (rad) → pose (δ, φ, r); φ ≥ 0, δ ∈ (−π, π], r in mm."""
+    if not all(math.isfinite(th) for th in theta):
+        return (math.nan, math.nan, math.nan)
+    a, rad = geometry.half_leg, geometry.base_radius
+    js = []
+    for (ux, uy), th in zip(_units(geometry), theta, strict=True):
+        ρ = rad + a * math.cos(th)
+        js.append((ρ * ux, ρ * uy, a * math.sin(th)))
+    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = js
+    e1 = (x1 - x0, y1 - y0, z1 - z0)
+    e2 = (x2 - x0, y2 - y0, z2 - z0)
+    nx = e1[1] * e2[2] - e1[2] * e2[1]
+    ny = e1[2] * e2[0] - e1[0] * e2[2]
+    nz = e1[0] * e2[1] - e1[1] * e2[0]
+    norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if nz < 0:
+        norm = -norm
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    r = 2.0 * (nx * x0 + ny * y0 + nz * z0)
+    phi = 2.0 * math.acos(max(-1.0, min(1.0, nz)))
+    delta = math.atan2(ny, nx) if math.hypot(nx, ny) > 1e-9 else 0.0
+    return (delta, phi, r)
+
+
+def inverse1(pose: Pose | list[float], geometry: TileGeometry = DEFAULT_GEOMETRY,
+             ) -> tuple[tuple[float, float, float] | None, bool]:
+    """Pose (δ, φ signed, r) → (leg angles or None, reachable within the leg limits)."""
+    delta, phi, r = pose
+    if not (math.isfinite(delta) and math.isfinite(phi) and math.isfinite(r)):
+        return None, False
+    half = phi / 2.0
+    nx, ny, nz = math.sin(half) * math.cos(delta), math.sin(half) * math.sin(delta), \
+        math.cos(half)
+    d, a = r / 2.0, geometry.half_leg
+    out = []
+    for ux, uy in _units(geometry):
+        c = nx * ux + ny * uy
+        s = (d - geometry.base_radius * c) / (a * math.hypot(c, nz))
+        if abs(s) > 1.0 + 1e-9:
+            return None, False
+        out.append(math.asin(max(-1.0, min(1.0, s))) - math.atan2(c, nz))
+    lo, hi = geometry.theta_min - _LIMIT_TOL, geometry.theta_max + _LIMIT_TOL
+    return (out[0], out[1], out[2]), all(lo <= th <= hi for th in out)
+
+
+_SIGNS = ((-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0))
+_EDGES = ((0, 1), (1, 3), (2, 3), (0, 2))
+_MATCHINGS = tuple((ea, eb, swap) for ea in _EDGES for eb in _EDGES for swap in (False, True))
+
+
+def corners1(pose: Pose | list[float], edge: float = 150.0, height: float = 0.0,
+             ) -> list[Vec]:
+    """Plate corners (mm, base frame), ordered (−,−), (+,−), (−,+), (+,+)."""
+    delta, phi, r = pose
+    cd, sd, c, s = math.cos(delta), math.sin(delta), math.cos(phi), math.sin(phi)
+    v, h = 1.0 - c, edge / 2.0
+    sh, ch = math.sin(phi / 2.0), math.cos(phi / 2.0)
+    xa = ((c + sd * sd * v) * h, -sd * cd * v * h, -cd * s * h)
+    ya = (-sd * cd * v * h, (c + cd * cd * v) * h, -sd * s * h)
+    cx, cy, cz = (r * sh + height * s) * cd, (r * sh + height * s) * sd, r * ch + height * c
+    return [(cx + sx * xa[0] + sy * ya[0], cy + sx * xa[1] + sy * ya[1],
+             cz + sx * xa[2] + sy * ya[2]) for sx, sy in _SIGNS]
+
+
+def alpha1(pose_a: Pose | list[float], pose_b: Pose | list[float],
+           offset: tuple[float, float], edge: float = 150.0, height: float = 0.0) -> float:
+    """α (mm) between two tiles, as :func:`tilenode.kinematics.alpha` for one pair."""
+    return alpha_corners(corners1(pose_a, edge, height),
+                         shifted(corners1(pose_b, edge, height), offset))
+
+
+def shifted(corners: list[Vec], offset: tuple[float, float]) -> list[Vec]:
+    """Corners moved by a base offset (dx, dy) in mm."""
+    ox, oy = offset
+    return [(x + ox, y + oy, z) for x, y, z in corners]
+
+
+def alpha_corners(ca: list[Vec], cb: list[Vec]) -> float:
+    """α (mm) from two plates' corners in one frame (see :func:`alpha1`)."""
+    dist = [[math.dist(p, q) for q in cb] for p in ca]
+    best_sum, best = math.inf, math.inf
+    for (a0, a1), (b0, b1), swap in _MATCHINGS:
+        if swap:
+            b0, b1 = b1, b0
+        d1, d2 = dist[a0][b0], dist[a1][b1]
+        if d1 + d2 < best_sum:
+            best_sum, best = d1 + d2, max(d1, d2)
+    return best
