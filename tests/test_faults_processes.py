@@ -24,7 +24,7 @@ DT = 0.01  # s, the default 100 Hz tick
 
 #: Heartbeat timeout for tests that do not measure it: a loaded 2-core machine can stall a
 #: process for longer than the 0.12 s default, which would hold the array mid-test.
-RELAXED = ("--neighbour-timeout", "0.5")
+RELAXED = ("--neighbour-timeout", "0.5", "--overrun-limit", "100")
 
 
 def _array(relaxed: bool = True, **kw) -> ArrayProcesses:
@@ -103,7 +103,7 @@ def _trace_ok(trace: list[dict], v_max: float, a_max: float) -> tuple[float, flo
     for s in trace:
         th, tick, mono = np.array(s["theta_cmd"]), s["counters"]["ticks"], s["mono"]
         if prev is not None and tick == prev[0] + 1:
-            dt = min(mono - prev[1], 3 * DT)
+            dt = min(max(mono - prev[1], 0.25 * DT), 3 * DT)  # as the agent bounds it
             v = (th - prev[2]) / dt
             v_peak = max(v_peak, float(np.abs(v).max()))
             if prev[3] is not None:

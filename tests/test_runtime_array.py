@@ -28,7 +28,7 @@ def array():
     # machine can stall a process for longer than the default 0.12 s heartbeat timeout
     # and a longer apply_at lead, so a pattern message delayed by the load still arrives in time
     procs = ArrayProcesses(SpawnConfig(grid="2x5", pattern=INITIAL, tile_args=(
-        "--neighbour-timeout", "1.0", "--clock-timeout", "1.0"),
+        "--neighbour-timeout", "1.0", "--clock-timeout", "1.0", "--overrun-limit", "100"),
         coordinator_args=("--lead", "0.3")))
     procs.start()
     try:

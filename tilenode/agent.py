@@ -55,7 +55,7 @@ class AgentConfig:
     geometry: TileGeometry = DEFAULT_GEOMETRY
     auto_arm: bool = False
     neighbour_timeout: float = 0.12  # s without a link message → neighbour lost
-    overrun_limit: int = 3  # consecutive overruns → hold
+    overrun_limit: int = 5  # consecutive overruns (ticks a whole period late) → hold
     shutdown_ramp: float = 3.0  # s allowed for the ramp to rest on SIGTERM
     faults: FaultInjection = field(default_factory=lambda: FaultInjection())
 

@@ -26,6 +26,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--arm", action="store_true", help="arm by itself once ready")
     p.add_argument("--neighbour-timeout", type=float, default=0.12,
                    help="s without a heartbeat before a neighbour is declared lost")
+    p.add_argument("--overrun-limit", type=int, default=5,
+                   help="consecutive control-loop overruns (a tick a whole period late) "
+                        "that put the tile in hold")
     p.add_argument("--clock-timeout", type=float, default=0.3,
                    help="s without a clock message before the coordinator is declared lost")
     p.add_argument("--log-level", default="WARNING")
@@ -53,6 +56,8 @@ def make_config(args: argparse.Namespace):  # -> AgentConfig
         raise CliError(f"--rate={args.rate} is not allowed: 1 <= rate <= 1000 Hz")
     if not 0 <= args.id < 2**31:
         raise CliError(f"--id={args.id} is not allowed: 0 <= id < 2^31")
+    if not 1 <= args.overrun_limit <= 10_000:
+        raise CliError(f"--overrun-limit={args.overrun_limit} is not allowed: 1..10000")
     for name in ("neighbour_timeout", "clock_timeout"):
         v = getattr(args, name)
         if not 0.01 <= v <= 60:
@@ -62,7 +67,7 @@ def make_config(args: argparse.Namespace):  # -> AgentConfig
         tile_id=args.id, index=parse_index(args.index), array=array_from_args(args),
         zenoh=options_from_args(args), control=ControlConfig(rate_hz=args.rate),
         clock=ClockConfig(timeout=args.clock_timeout), auto_arm=args.arm,
-        neighbour_timeout=args.neighbour_timeout,
+        neighbour_timeout=args.neighbour_timeout, overrun_limit=args.overrun_limit,
     )
 
 
