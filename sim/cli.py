@@ -16,6 +16,9 @@ from tilenode.cli_util import run_cli
 #: Subcommand modules, in help order.
 SUBCOMMANDS = [
     "sim.cmd_analysis",
+    "sim.cmd_recording",
+    "sim.cmd_view",
+    "sim.cmd_topics",
 ]
 
 

@@ -44,7 +44,7 @@ def decode(data: bytes) -> Any:
         except ValueError as e:
             raise ParamError("payload", _preview(data), "finite JSON numbers", str(e)) from e
     try:
-        return msgpack.unpackb(data, raw=False, strict_map_key=False, max_buffer_size=MAX_PAYLOAD)
+        return msgpack.unpackb(data, raw=False, strict_map_key=False)
     except Exception as e:  # msgpack raises several unrelated types
         raise ParamError("payload", _preview(data), "a JSON object or a msgpack map",
                          f"undecodable: {type(e).__name__}") from e

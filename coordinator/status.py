@@ -1,0 +1,82 @@
+"""The array's status table: tiles found through liveliness joined with their states.
+
+Pure functions over plain data (no Zenoh, no clocks): :func:`rows` builds
+one row per live tile, :func:`table` formats them for a terminal.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+COLUMNS = ("id", "index", "mode", "version", "offset_ms", "lateness_ms", "margin_mm", "faults",
+           "age_s")
+
+
+def tile_of_alive(key: str, prefix: str) -> str | None:
+    """``"3"`` for ``<prefix>/tile/3/alive``, else None."""
+    m = re.fullmatch(re.escape(prefix) + r"/tile/([^/]+)/alive", key)
+    return m.group(1) if m else None
+
+
+def _num(v: Any) -> float | None:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return float(v) if ok else None
+
+
+def _id(tid: str) -> int | str:
+    return int(tid) if tid.lstrip("-").isdigit() else tid
+
+
+def rows(alive: set[str], states: dict[str, tuple[dict[str, Any], float]],
+         now: float) -> list[dict[str, Any]]:
+    """One row per live tile id (sorted), with its latest state if any.
+
+    ``states``: tile id → (state, receive time s on the same clock as ``now``).
+    Offsets and lateness in ms, margin in mm, age in s; None where unknown.
+    """
+    out = []
+    for tid in sorted(alive, key=lambda t: (0, int(t)) if t.lstrip("-").isdigit() else (1, t)):
+        st, received = states.get(tid, ({}, None))
+        off, late = _num(st.get("offset")), _num(st.get("lateness"))
+        faults = st.get("faults") if isinstance(st.get("faults"), list) else []
+        idx = st.get("index")
+        out.append({
+            "id": _id(tid),
+            "index": list(idx) if isinstance(idx, (list, tuple)) else None,
+            "mode": st.get("mode"),
+            "version": st.get("version"),
+            "offset_ms": None if off is None else round(off * 1e3, 3),
+            "lateness_ms": None if late is None else round(late * 1e3, 3),
+            "margin_mm": _num(st.get("margin")),
+            "faults": [str(f) for f in faults],
+            "age_s": None if received is None else round(now - received, 3),
+            "backend": st.get("backend"),
+        })
+    return out
+
+
+def _cell(key: str, v: Any) -> str:
+    if v is None:
+        return "-"
+    if key == "index":
+        return f"({v[0]},{v[1]})" if len(v) == 2 else str(v)
+    if key == "faults":
+        return ",".join(v) if v else "-"
+    if isinstance(v, float):
+        return f"{v:.1f}" if key in ("margin_mm", "age_s") else f"{v:.2f}"
+    return str(v)
+
+
+def table(rs: list[dict[str, Any]], coordinator_up: bool) -> str:
+    """A fixed-width text table with a header and a summary line."""
+    head = ["id", "index", "mode", "ver", "offset ms", "late ms", "margin mm", "faults", "age s"]
+    cells = [[_cell(k, r[k]) for k in COLUMNS] for r in rs]
+    widths = [max([len(h)] + [len(c[i]) for c in cells]) for i, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)) for row in cells]
+    worst = [r["margin_mm"] for r in rs if r["margin_mm"] is not None]
+    lines.append(f"{len(rs)} tiles up, coordinator {'up' if coordinator_up else 'DOWN'}"
+                 + (f", worst margin {min(worst):.1f} mm" if worst else ""))
+    return "\n".join(lines)

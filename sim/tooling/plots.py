@@ -1,0 +1,109 @@
+"""``sim plot``: commanded vs measured φ and r per tile, and α per link against L."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.tooling.recording import Recorded
+from sim.tooling.schemas import tile_id_of
+from tilenode.errors import ParamError
+
+
+def series(messages: Sequence[Recorded], prefix: str) -> dict[str, dict[str, Any]]:
+    """Tile id → arrays: ``time`` (s since start), ``cmd``/``meas`` (n, 3), ``alpha``/``material``
+    per direction (n,) with NaN where missing."""
+    t0 = messages[0].log_time if messages else 0
+    raw: dict[str, list[tuple[float, dict[str, Any]]]] = {}
+    for m in messages:
+        tid = tile_id_of(m.key, prefix)
+        if tid is not None and isinstance(m.value, dict):
+            raw.setdefault(tid, []).append(((m.log_time - t0) / 1e9, m.value))
+    out: dict[str, dict[str, Any]] = {}
+    for tid, rows in raw.items():
+        def vec(field: str, rows: list[tuple[float, dict[str, Any]]] = rows) -> np.ndarray:
+            return np.array([_three(s.get(field)) for _, s in rows], dtype=float)
+
+        dirs = sorted({d for _, s in rows for d in (s.get("alpha") or {})})
+        per = {f: {d: np.array([_num((s.get(f) or {}).get(d)) for _, s in rows]) for d in dirs}
+               for f in ("alpha", "material")}
+        out[tid] = {"time": np.array([t for t, _ in rows]), "cmd": vec("cmd"),
+                    "meas": vec("meas"), "index": rows[-1][1].get("index"), **per}
+    return out
+
+
+def _num(v: Any) -> float:
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else np.nan
+
+
+def _three(v: Any) -> list[float]:
+    seq = v if isinstance(v, list) else []
+    return [_num(seq[k]) if k < len(seq) else np.nan for k in range(3)]
+
+
+def _signed_phi(p: np.ndarray) -> np.ndarray:
+    """Signed tilt along the first δ seen: φ·sign(cos(δ − δ_ref)), so a tilt swinging
+    through level plots as a sine rather than a rectified one."""
+    phi = p[:, 1].copy()
+    ok = np.isfinite(phi) & (np.abs(phi) > 1e-6)
+    if not ok.any():
+        return phi
+    ref = p[ok, 0][0]
+    sign = np.where(np.cos(p[:, 0] - ref) < 0, -1.0, 1.0)
+    return phi * sign
+
+
+def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, int]]:
+    """The experiment figure; returns ``(figure, counts)`` with tiles and links drawn."""
+    import matplotlib.pyplot as plt
+
+    data = series(messages, prefix)
+    if not data:
+        raise ParamError("file", "recording", f"a recording with {prefix}/tile/<id>/state")
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True, dpi=110)
+    colours = plt.get_cmap("tab10" if len(data) <= 10 else "tab20")
+    links = 0
+    ids = sorted(data, key=lambda s: (0, int(s)) if s.lstrip("-").isdigit() else (1, s))
+    for k, tid in enumerate(ids):
+        d, c = data[tid], colours(k % colours.N)
+        label = f"tile {tid}" + (f" {tuple(d['index'])}" if d["index"] else "")
+        axes[0].plot(d["time"], _signed_phi(d["cmd"]), "--", color=c, lw=1.0)
+        axes[0].plot(d["time"], _signed_phi(d["meas"]), "-", color=c, lw=1.4, label=label)
+        axes[1].plot(d["time"], d["cmd"][:, 2], "--", color=c, lw=1.0)
+        axes[1].plot(d["time"], d["meas"][:, 2], "-", color=c, lw=1.4)
+        for direction, a in d["alpha"].items():
+            if direction not in ("E", "N") and len(d["alpha"]) > 1:
+                continue  # each link once: from its west / south tile
+            axes[2].plot(d["time"], a, "-", color=c, lw=1.2, label=f"{tid}:{direction}")
+            mat = d["material"].get(direction)
+            if mat is not None and np.isfinite(mat).any():
+                axes[2].plot(d["time"], mat, ":", color=c, lw=1.0)
+            links += 1
+    axes[0].set_ylabel("φ (rad, signed)\n— meas  -- cmd")
+    axes[1].set_ylabel("r (mm)\n— meas  -- cmd")
+    axes[2].set_ylabel("α per link (mm)\n— α  ··· L")
+    axes[2].set_xlabel("time since start of recording (s)")
+    axes[0].legend(fontsize=7, ncol=min(5, len(ids)), loc="upper right")
+    if links:
+        axes[2].legend(fontsize=6, ncol=min(6, links), loc="upper right")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig, {"tiles": len(ids), "links": links}
+
+
+def save(messages: Sequence[Recorded], prefix: str, out: str | Path) -> dict[str, int]:
+    """Write the figure to ``out`` (png/svg/pdf)."""
+    import matplotlib.pyplot as plt
+
+    if Path(out).suffix.lower() not in (".png", ".svg", ".pdf"):
+        raise ParamError("out", str(out), "a .png, .svg or .pdf file")
+    fig, counts = figure(messages, prefix)
+    try:
+        fig.savefig(out)
+    finally:
+        plt.close(fig)
+    return counts

@@ -1,0 +1,113 @@
+"""Live recording: every message under ``<prefix>/**`` into an MCAP file.
+
+:class:`Recorder` is an async context manager given an open Zenoh session
+(``sim record`` and ``sim spawn --record`` both use it). Samples are handed
+from Zenoh's threads to the loop by :class:`tilenode.bridge.Inbox` and
+written there, so the MCAP writer is only touched from one thread.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from pathlib import Path
+from typing import Any
+
+from sim.tooling.recording import McapSink
+from sim.tooling.zsession import timestamp_ns
+from tilenode.bridge import Inbox
+from tilenode.errors import ParamError
+from tilenode.keys import Keys
+
+
+class Recorder:
+    """Record ``<prefix>/**`` from ``session`` into ``path`` while the context is open.
+
+    ``log_time`` is the receive wall time: the loop's monotonic receive time
+    mapped onto ``time.time_ns()`` once at start (no wall-clock jumps inside
+    a recording). Deletes are not recorded. :attr:`count` messages written,
+    :attr:`dropped` lost in the inbox because the writer fell behind.
+    """
+
+    def __init__(self, session: Any, path: str | Path, prefix: str = "dms",
+                 maxlen: int = 65536) -> None:
+        self.session = session
+        self.path = Path(path)
+        self.keys = Keys(prefix)
+        self._maxlen = maxlen
+        self._task: asyncio.Task[None] | None = None
+        self._sub: Any = None
+        self._sink: McapSink | None = None
+        self._file: Any = None
+        self._inbox: Inbox | None = None
+
+    @property
+    def count(self) -> int:
+        return self._sink.count if self._sink else 0
+
+    @property
+    def dropped(self) -> int:
+        return self._inbox.dropped if self._inbox else 0
+
+    async def __aenter__(self) -> Recorder:
+        if self.path.suffix.lower() != ".mcap":
+            raise ParamError("file", str(self.path), "a path ending in .mcap")
+        try:
+            self._file = self.path.open("wb")
+        except OSError as e:
+            raise ParamError("file", str(self.path), "a writable path", str(e)) from e
+        self._sink = McapSink(self._file, self.keys.prefix)
+        loop = asyncio.get_running_loop()
+        self._inbox = Inbox(loop, maxlen=self._maxlen)
+        self._wall0 = time.time_ns()
+        self._mono0 = loop.time()
+        self._sub = self.session.declare_subscriber(self.keys.everything, self._inbox.callback)
+        self._task = asyncio.create_task(self._run(), name="recorder")
+        return self
+
+    async def _run(self) -> None:
+        assert self._inbox is not None
+        while True:
+            msg = await self._inbox.get(timeout=0.5)
+            if msg is not None:
+                self._write(msg)
+
+    def _write(self, msg: Any) -> None:
+        if msg.kind != "put" or self._sink is None:
+            return
+        log_ns = self._wall0 + int((msg.received - self._mono0) * 1e9)
+        self._sink.add_payload(msg.key, msg.payload, log_ns, timestamp_ns(msg.timestamp))
+
+    async def __aexit__(self, *exc: object) -> None:
+        if self._sub is not None:
+            self._sub.undeclare()
+            self._sub = None
+        await asyncio.sleep(0)  # let callbacks already scheduled on the loop land
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+        if self._inbox is not None:
+            for msg in self._inbox.drain():
+                self._write(msg)
+        if self._sink is not None:
+            self._sink.close()
+        if self._file is not None:
+            self._file.close()
+
+
+async def record(session: Any, path: str | Path, prefix: str, duration: float | None,
+                 stop: asyncio.Event | None = None) -> tuple[int, int]:
+    """Record for ``duration`` s (None: until ``stop`` is set); ``(count, dropped)``."""
+    stop = stop or asyncio.Event()
+    async with Recorder(session, path, prefix) as rec:
+        try:
+            if duration is None:
+                await stop.wait()
+            else:
+                async with asyncio.timeout(duration):
+                    await stop.wait()
+        except TimeoutError:
+            pass
+    return rec.count, rec.dropped

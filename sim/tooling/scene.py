@@ -1,0 +1,162 @@
+"""The 3D scene of an array from tile states (pure: no drawing, no I/O).
+
+Each tile sits at ``index × spacing`` (mm, grid i along x, j along y). Its
+legs run B_i → J_i → E_i: J_i from the leg angles (the reported ``theta``,
+or the inverse kinematics of the measured pose), and E_i the mirror image
+of B_i, i.e. ``plate_centre + plate_rotation @ B_i``. The plate is drawn at
+the measured pose (``meas``; ``cmd`` when no measurement). Material strips
+join facing plate edges of east and north neighbours and are classified by
+α against L: ``violated`` (α > L), ``taut`` (α ≥ taut·L), ``slack``, or
+``unknown`` when L is not known.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tilenode import kinematics
+from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
+
+Array = NDArray[np.float64]
+#: Fraction of L above which a strip counts as taut.
+TAUT = 0.9
+
+
+@dataclass(frozen=True)
+class TileView:
+    """One tile in world coordinates (mm)."""
+
+    id: str
+    index: tuple[int, int]
+    mode: str
+    pose: Array          # (δ, φ, r) drawn
+    base: Array          # (3, 3) leg bases B_i
+    joints: Array        # (3, 3) central joints J_i (NaN rows where unknown)
+    tips: Array          # (3, 3) upper leg ends E_i on the plate
+    plate: Array         # (4, 3) plate corners in polygon order
+    centre: Array        # (3,) plate centre
+
+
+@dataclass(frozen=True)
+class StripView:
+    """The material strip between tile ``a`` and its neighbour ``b`` on side ``direction``."""
+
+    a: str
+    b: str
+    direction: str
+    quad: Array          # (4, 3) polygon
+    alpha: float         # mm
+    material: float | None  # L, mm
+    status: str          # slack | taut | violated | unknown
+
+
+def _vec3(v: Any) -> Array | None:
+    if isinstance(v, (list, tuple)) and len(v) == 3 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+            for x in v):
+        return np.asarray(v, dtype=float)
+    return None
+
+
+def _index(state: dict[str, Any]) -> tuple[int, int] | None:
+    idx = state.get("index")
+    if isinstance(idx, (list, tuple)) and len(idx) == 2 and all(isinstance(x, int) for x in idx):
+        return int(idx[0]), int(idx[1])
+    return None
+
+
+def pose_of(state: dict[str, Any], geometry: TileGeometry = DEFAULT_GEOMETRY) -> Array | None:
+    """The pose to draw: measured, else commanded, else forward kinematics of ``theta``."""
+    for field in ("meas", "cmd"):
+        p = _vec3(state.get(field))
+        if p is not None:
+            return p
+    th = _vec3(state.get("theta"))
+    return kinematics.forward(th, geometry) if th is not None else None
+
+
+def tile_view(tid: str, state: dict[str, Any], spacing: float,
+              geometry: TileGeometry = DEFAULT_GEOMETRY) -> TileView | None:
+    """World geometry of one tile, or None when its state has no index or pose."""
+    idx = _index(state)
+    pose = pose_of(state, geometry)
+    if idx is None or pose is None:
+        return None
+    origin = np.array([idx[0] * spacing, idx[1] * spacing, 0.0])
+    az = np.asarray(geometry.leg_azimuths, dtype=float)
+    base = geometry.base_radius * np.stack([np.cos(az), np.sin(az), np.zeros(3)], axis=-1)
+    theta = _vec3(state.get("theta"))
+    if theta is None:
+        theta = kinematics.inverse(pose, geometry)[0]
+    j = kinematics.joints(theta, geometry)
+    rot = kinematics.plate_rotation(pose)
+    centre = kinematics.plate_centre(pose)
+    tips = centre + base @ rot.T
+    corners = kinematics.plate_corners(pose, geometry.plate_edge, geometry.plate_height)
+    plate = corners[[0, 1, 3, 2]]
+    return TileView(str(tid), idx, str(state.get("mode", "?")), pose, base + origin, j + origin,
+                    tips + origin, plate + origin, centre + origin)
+
+
+def classify(alpha: float, material: float | None, taut: float = TAUT) -> str:
+    """``violated`` if α > L, ``taut`` if α ≥ taut·L, else ``slack`` (``unknown`` without L)."""
+    if material is None or not math.isfinite(alpha):
+        return "unknown"
+    if alpha > material:
+        return "violated"
+    return "taut" if alpha >= taut * material else "slack"
+
+
+# Facing edges in polygon-order plate corners (0 (−,−), 1 (+,−), 2 (+,+), 3 (−,+)):
+# east side of a: corners 1, 2; west of b: 3, 0. North of a: 2, 3; south of b: 0, 1.
+_FACING = {"E": ((1, 2), (3, 0)), "N": ((3, 2), (1, 0))}
+
+
+def _field(state: dict[str, Any], name: str, direction: str) -> float | None:
+    d = state.get(name)
+    v = d.get(direction) if isinstance(d, dict) else None
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return float(v) if ok else None
+
+
+def build(states: dict[str, dict[str, Any]], spacing: float = 240.0,
+          material: float | None = None, geometry: TileGeometry = DEFAULT_GEOMETRY,
+          taut: float = TAUT) -> tuple[list[TileView], list[StripView]]:
+    """Tiles and strips of an array from the latest state per tile id.
+
+    ``spacing`` (mm) places tiles unless a state carries its own ``spacing``;
+    ``material`` (L, mm) is used where a state has no ``material`` entry.
+    """
+    tiles: dict[tuple[int, int], TileView] = {}
+    raw: dict[tuple[int, int], dict[str, Any]] = {}
+    for tid, st in states.items():
+        sp = st.get("spacing")
+        ok = isinstance(sp, (int, float)) and not isinstance(sp, bool) and sp > 0
+        tv = tile_view(tid, st, float(sp) if ok else spacing, geometry)
+        if tv is not None:
+            tiles[tv.index] = tv
+            raw[tv.index] = st
+    strips = []
+    for idx, tv in sorted(tiles.items()):
+        for direction, (di, dj) in (("E", (1, 0)), ("N", (0, 1))):
+            other = tiles.get((idx[0] + di, idx[1] + dj))
+            if other is None:
+                continue
+            ea, eb = _FACING[direction]
+            quad = np.stack([tv.plate[ea[0]], tv.plate[ea[1]], other.plate[eb[0]],
+                             other.plate[eb[1]]])
+            a = _field(raw[idx], "alpha", direction)
+            if a is None:
+                off = other.base.mean(axis=0)[:2] - tv.base.mean(axis=0)[:2]
+                a = float(kinematics.alpha(tv.pose, other.pose, off, geometry.plate_edge,
+                                           geometry.plate_height))
+            lm = _field(raw[idx], "material", direction)
+            lm = material if lm is None else lm
+            strips.append(StripView(tv.id, other.id, direction, quad, a, lm,
+                                    classify(a, lm, taut)))
+    return [tiles[k] for k in sorted(tiles)], strips

@@ -1,0 +1,142 @@
+"""``sim view``: the array in 3D, live from Zenoh or from a recording.
+
+Still images (.png/.svg/.pdf) show the latest state of every tile;
+animations (.gif via Pillow, .mp4 via ffmpeg) one frame per 1/fps s.
+Without ``--out`` a window opens and refreshes live (needs a display).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from sim.tooling import scene
+from sim.tooling.progress import progress
+from sim.tooling.render import check_out, draw, new_figure
+from tilenode import codec
+from tilenode.errors import ParamError
+
+States = dict[str, dict[str, Any]]
+_NON_INTERACTIVE = {"agg", "pdf", "ps", "svg", "cairo", "pgf", "template"}
+
+
+def figure_of(states: States, spacing: float, material: float | None,
+              title: str = "") -> tuple[Any, dict[str, int]]:
+    """A new figure drawing ``states``; returns ``(figure, counts)``."""
+    fig, ax = new_figure()
+    tiles, strips = scene.build(states, spacing, material)
+    counts = draw(ax, tiles, strips, title)
+    return fig, counts
+
+
+def save_still(states: States, out: str | Path, spacing: float, material: float | None,
+               title: str = "") -> dict[str, int]:
+    """Write one frame to ``out``; returns what was drawn."""
+    import matplotlib.pyplot as plt
+
+    check_out(out)
+    if not states:
+        raise ParamError("source", "no tile states", "at least one tile state message")
+    fig, counts = figure_of(states, spacing, material, title)
+    try:
+        fig.savefig(out)
+    finally:
+        plt.close(fig)
+    return counts
+
+
+def save_animation(frames: Sequence[tuple[float, States]], out: str | Path, fps: float,
+                   spacing: float, material: float | None) -> int:
+    """Write an animation of ``frames`` to ``out`` (.gif or .mp4); returns the frame count."""
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+
+    kind = check_out(out)
+    if kind not in ("gif", "mp4"):
+        raise ParamError("out", str(out), "a .gif or .mp4 file for an animation")
+    if not frames:
+        raise ParamError("source", "no tile states", "at least one tile state message")
+    fig, ax = new_figure((8.0, 5.0))
+    writer = (animation.PillowWriter(fps=fps) if kind == "gif"
+              else animation.FFMpegWriter(fps=fps))
+    try:
+        with writer.saving(fig, str(out), dpi=90):
+            for t, states in progress(frames, total=len(frames), desc="view"):
+                tiles, strips = scene.build(states, spacing, material)
+                draw(ax, tiles, strips, f"t = {t:6.2f} s")
+                writer.grab_frame()
+    finally:
+        plt.close(fig)
+    return len(frames)
+
+
+class LiveStates:
+    """Latest state per tile from a Zenoh subscriber (callback thread → lock-guarded dict)."""
+
+    def __init__(self, session: Any, key: str, prefix: str) -> None:
+        from sim.tooling.schemas import tile_id_of
+
+        self._lock = threading.Lock()
+        self._states: States = {}
+        self._tile_id = lambda k: tile_id_of(k, prefix)
+        self._sub = session.declare_subscriber(key, self._on_sample)
+
+    def _on_sample(self, sample: Any) -> None:
+        tid = self._tile_id(str(sample.key_expr))
+        try:
+            value = codec.decode_map(sample.payload.to_bytes())
+        except ParamError:
+            return
+        if tid is not None:
+            with self._lock:
+                self._states[tid] = value
+
+    def snapshot(self) -> States:
+        with self._lock:
+            return dict(self._states)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+def sample_live(live: LiveStates, duration: float, fps: float | None,
+                clock: Callable[[], float] = time.monotonic,
+                sleep: Callable[[float], None] = time.sleep) -> list[tuple[float, States]]:
+    """Snapshots every 1/fps s for ``duration`` s (fps None: one snapshot at the end)."""
+    start = clock()
+    if fps is None:
+        sleep(duration)
+        return [(clock() - start, live.snapshot())]
+    out = []
+    n = max(1, int(duration * fps))
+    for k in range(n):
+        delay = start + k / fps - clock()
+        if delay > 0:
+            sleep(delay)
+        out.append((k / fps, live.snapshot()))
+    return [f for f in out if f[1]]
+
+
+def show_window(get_states: Callable[[], States], spacing: float, material: float | None,
+                interval_s: float = 0.2) -> None:
+    """A live window redrawn every ``interval_s`` until it is closed."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    if matplotlib.get_backend().lower() in _NON_INTERACTIVE:
+        raise ParamError("out", "none", "--out FILE.png|.gif|.mp4",
+                         f"no display (matplotlib backend {matplotlib.get_backend()})")
+    fig, ax = new_figure()
+
+    def update(_: int) -> list[Any]:
+        tiles, strips = scene.build(get_states(), spacing, material)
+        draw(ax, tiles, strips, time.strftime("live %H:%M:%S"))
+        return []
+
+    anim = FuncAnimation(fig, update, interval=interval_s * 1000, cache_frame_data=False)
+    plt.show()
+    del anim

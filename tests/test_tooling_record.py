@@ -1,0 +1,117 @@
+"""Record a live synthetic 2 × 5 run into MCAP, read it back, replay it."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import threading
+import time
+from collections import Counter
+
+import pytest
+from mcap.reader import make_reader
+from tooling_support import client, grid, publish_run, router, write_synthetic
+
+from sim.tooling.recorder import Recorder
+from sim.tooling.recording import read_all
+from sim.tooling.replay import Publishers, replay, schedule
+from tilenode import codec
+
+TILES = grid(5, 2)
+RATE = 50.0
+
+
+async def test_record_live_run_has_every_state_channel_at_rate_and_the_pattern_change(tmp_path):
+    path = tmp_path / "run.mcap"
+    with router() as (port, _r), client(port) as pub, client(port) as rec_s:
+        async with Recorder(rec_s, path) as rec:
+            await asyncio.sleep(0.2)  # subscription reaches the router
+            sent = await asyncio.to_thread(publish_run, pub, TILES, 1.0, RATE, 0.5)
+            await asyncio.sleep(0.2)
+        assert rec.dropped == 0
+    assert rec.count == sent
+
+    with path.open("rb") as f:  # the plain mcap reader, as other tools would
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        topics = {c.topic: c for c in summary.channels.values()}
+        schemas = {s.id: s for s in summary.schemas.values()}
+        per_topic = Counter()
+        times: dict[str, list[int]] = {}
+        patterns = []
+        for _, channel, msg in reader.iter_messages(log_time_order=True):
+            per_topic[channel.topic] += 1
+            times.setdefault(channel.topic, []).append(msg.log_time)
+            assert msg.publish_time > 0
+            if channel.topic == "dms/pattern":
+                patterns.append(json.loads(msg.data))
+    for tid, _ in TILES:
+        key = f"dms/tile/{tid}/state"
+        assert topics[key].message_encoding == "json"
+        assert schemas[topics[key].schema_id].name == "dms.TileState"
+        assert schemas[topics[key].schema_id].encoding == "jsonschema"
+        ts = times[key]
+        rate = (len(ts) - 1) / ((ts[-1] - ts[0]) / 1e9)
+        assert RATE * 0.8 <= rate <= RATE * 1.2, (key, rate)
+        assert per_topic[key] == 50
+    assert [p["version"] for p in patterns] == [1, 2]
+    assert "dms/clock" in topics
+    states = [m for m in read_all(path) if m.key == "dms/tile/3/state"]
+    versions = [m.value["version"] for m in states]
+    assert versions[0] == 1 and versions[-1] == 2 and sorted(versions) == versions
+    # publish time is the router's timestamp: close to, not after, the receive time
+    assert all(0 <= m.log_time - m.publish_time < 50e6 for m in states)
+
+
+def test_replay_reproduces_keys_order_and_timing(tmp_path):
+    path = tmp_path / "synthetic.mcap"
+    write_synthetic(str(path), grid(3, 1), duration=0.6, rate=50.0, change_at=0.3)
+    recorded = read_all(path)
+    got: list[tuple[str, object, float]] = []
+    lock = threading.Lock()
+
+    def on_sample(s):
+        with lock:
+            got.append((str(s.key_expr), codec.decode(s.payload.to_bytes()), time.monotonic()))
+
+    with router() as (port, _r), client(port) as sub_s, client(port) as pub_s:
+        sub = sub_s.declare_subscriber("dms/**", on_sample)
+        time.sleep(0.2)
+        pubs = Publishers(pub_s)
+        sent = replay(recorded, pubs.put, speed=1.0)
+        deadline = time.monotonic() + 2.0
+        while len(got) < sent and time.monotonic() < deadline:
+            time.sleep(0.01)
+        pubs.close()
+        sub.undeclare()
+    assert sent == len(recorded) == len(got)
+    assert [g[0] for g in got] == [m.key for m in recorded]
+    assert [g[1] for g in got] == [m.value for m in recorded]
+    want = schedule(recorded)
+    t_first = got[0][2]
+    errors = [abs((g[2] - t_first) - w) for g, w in zip(got, want, strict=True)]
+    gaps_got = [b[2] - a[2] for a, b in zip(got, got[1:], strict=False)]
+    gaps_want = [b - a for a, b in zip(want, want[1:], strict=False)]
+    assert max(errors) < 0.005, max(errors)
+    assert max(abs(a - b) for a, b in zip(gaps_got, gaps_want, strict=True)) < 0.005
+
+
+def test_replay_schedule_speed_and_loops_with_a_fake_clock(tmp_path):
+    path = tmp_path / "s.mcap"
+    write_synthetic(str(path), grid(2, 1), duration=0.1, rate=50.0, change_at=1.0)
+    msgs = read_all(path)
+    now = [0.0]
+    puts: list[tuple[float, str]] = []
+
+    def sleep(dt: float) -> None:
+        now[0] += dt + 0.0003  # a sleep that always oversleeps: must not accumulate
+
+    sent = replay(msgs, lambda k, p: puts.append((now[0], k)), speed=2.0, loops=2,
+                  clock=lambda: now[0], sleep=sleep)
+    assert sent == 2 * len(msgs)
+    due = schedule(msgs, 2.0)
+    span = due[-1] + 0.01  # median gap at speed 2 is 10 ms
+    expect = due + [d + span for d in due]
+    assert max(abs(t - e) for (t, _), e in zip(puts, expect, strict=True)) < 0.0007
+    with pytest.raises(ValueError, match="speed"):
+        schedule(msgs, 0.0)

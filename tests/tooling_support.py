@@ -1,0 +1,166 @@
+"""Helpers for the tooling tests: a loopback Zenoh router, synthetic tile states.
+
+The synthetic array is a ``cols × rows`` grid of tiles following a sine
+along x (tilt φ = 0.15 sin(2π f t − i), r = 70 mm), the measurement lagging
+the command by one tick; α and margin come from :func:`tilenode.kinematics.alpha`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import socket
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from sim import cmd_recording, cmd_topics, cmd_view
+from sim.tooling.recording import McapSink
+from tilenode import codec, kinematics
+from tilenode.cli_util import run_cli
+from tilenode.keys import Keys
+
+SPACING = 240.0
+MATERIAL = 100.0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _config(mode: str, port: int) -> zenoh.Config:
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    key = "listen/endpoints" if mode == "router" else "connect/endpoints"
+    c.insert_json5(key, json.dumps([f"tcp/127.0.0.1:{port}"]))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    return c
+
+
+@contextlib.contextmanager
+def router() -> Iterator[tuple[int, Any]]:
+    """A router session on a free loopback port: yields ``(port, session)``."""
+    port = free_port()
+    with zenoh.open(_config("router", port)) as s:
+        yield port, s
+
+
+def client(port: int) -> Any:
+    """A client session connected to the router on ``port`` (use ``with``)."""
+    return zenoh.open(_config("client", port))
+
+
+def zargs(port: int) -> list[str]:
+    return ["--connect", f"tcp/127.0.0.1:{port}"]
+
+
+def run_sim(argv: list[str]) -> int:
+    """Run a tooling subcommand of ``sim`` (only this branch's modules registered)."""
+    parser = argparse.ArgumentParser(prog="sim")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for mod in (cmd_recording, cmd_view, cmd_topics):
+        mod.register(sub)
+    return run_cli(parser, argv)
+
+
+def grid(cols: int, rows: int) -> list[tuple[int, tuple[int, int]]]:
+    return [(j * cols + i, (i, j)) for j in range(rows) for i in range(cols)]
+
+
+def _pose(t: float, i: int, version: int) -> list[float]:
+    amp = 0.15 if version < 2 else 0.25
+    return [0.0, amp * math.sin(2 * math.pi * 0.5 * t - i), 70.0]
+
+
+def states_at(tiles: list[tuple[int, tuple[int, int]]], t: float, version: int,
+              rate: float = 50.0) -> list[dict[str, Any]]:
+    """One state message per tile at array time ``t`` (s)."""
+    meas = {idx: _pose(t - 1.0 / rate, idx[0], version) for _, idx in tiles}
+    out = []
+    for tid, idx in tiles:
+        alpha, material = {}, {}
+        for d, (di, dj) in (("E", (1, 0)), ("W", (-1, 0)), ("N", (0, 1)), ("S", (0, -1))):
+            other = (idx[0] + di, idx[1] + dj)
+            if other in meas:
+                a = kinematics.alpha(meas[idx], meas[other], (di * SPACING, dj * SPACING))
+                alpha[d], material[d] = round(float(a), 3), MATERIAL
+        theta, _ = kinematics.inverse(meas[idx])
+        out.append({
+            "id": tid, "index": list(idx), "t": round(t, 4), "version": version,
+            "mode": "active", "cmd": _pose(t, idx[0], version), "meas": meas[idx],
+            "theta": [float(x) for x in np.asarray(theta)], "speed": [0.0, 0.0, 0.0],
+            "alpha": alpha, "material": material,
+            "margin": round(min(MATERIAL - a for a in alpha.values()), 3) if alpha else None,
+            "reason": "", "lateness": 0.0004, "offset": -0.0012, "offset_err": 0.0001,
+            "faults": [], "counters": {}, "backend": "sim", "rate": rate,
+        })
+    return out
+
+
+def pattern(version: int, t: float) -> dict[str, Any]:
+    return {"version": version, "apply_at": t, "kind": "sine", "f_s": 0.5,
+            "phi": 0.15 if version < 2 else 0.25, "previous": None}
+
+
+def publish_run(session: Any, tiles: list[tuple[int, tuple[int, int]]], duration: float,
+                rate: float = 50.0, change_at: float = 0.5, prefix: str = "dms") -> int:
+    """Publish states at ``rate`` Hz, the clock at 20 Hz and a pattern change (BLOCK).
+
+    Absolute monotonic schedule. Returns the number of messages put.
+    """
+    keys = Keys(prefix)
+    block = zenoh.CongestionControl.BLOCK
+    pubs = {tid: session.declare_publisher(keys.tile_state(tid), congestion_control=block)
+            for tid, _ in tiles}
+    clock_pub = session.declare_publisher(keys.clock, congestion_control=block)
+    session.put(keys.pattern, codec.encode(pattern(1, 0.0)), congestion_control=block)
+    n, start, version, k = 1, time.monotonic(), 1, 0
+    while k / rate < duration:
+        delay = start + k / rate - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        t = k / rate
+        if version == 1 and t >= change_at:
+            version = 2
+            session.put(keys.pattern, codec.encode(pattern(2, t)), congestion_control=block)
+            n += 1
+        for st in states_at(tiles, t, version, rate):
+            pubs[st["id"]].put(codec.encode(st))
+            n += 1
+        if k % round(rate / 20) == 0:
+            clock_pub.put(codec.encode({"t": t, "seq": k, "rate": 20.0, "sent": time.monotonic(),
+                                        "epoch": 1}))
+            n += 1
+        k += 1
+    for p in [*pubs.values(), clock_pub]:
+        p.undeclare()
+    return n
+
+
+def write_synthetic(path: str, tiles: list[tuple[int, tuple[int, int]]], duration: float,
+                    rate: float = 50.0, change_at: float = 0.5, t0_ns: int = 1_700_000_000 * 10**9
+                    ) -> int:
+    """An MCAP recording of the synthetic run with exact log times (no Zenoh)."""
+    keys = Keys()
+    with open(path, "wb") as f:
+        sink = McapSink(f)
+        sink.add_json(keys.pattern, pattern(1, 0.0), t0_ns)
+        version, k = 1, 0
+        while k / rate < duration:
+            t = k / rate
+            ns = t0_ns + round(t * 1e9) + 1000
+            if version == 1 and t >= change_at:
+                version = 2
+                sink.add_json(keys.pattern, pattern(2, t), ns - 500)
+            for st in states_at(tiles, t, version, rate):
+                sink.add_json(keys.tile_state(st["id"]), st, ns)
+            k += 1
+        sink.close()
+        return sink.count
