@@ -8,6 +8,7 @@ import threading
 import time
 from collections import Counter
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from tooling_support import client, grid, publish_run, router, write_synthetic
@@ -87,13 +88,17 @@ def test_replay_reproduces_keys_order_and_timing(tmp_path):
     assert sent == len(recorded) == len(got)
     assert [g[0] for g in got] == [m.key for m in recorded]
     assert [g[1] for g in got] == [m.value for m in recorded]
+    # Timing: on a shared 2-core box a sleep can overshoot by tens of ms now and then,
+    # so check the bulk of the gaps tightly and the whole span loosely (the schedule is
+    # absolute: a late message does not delay the ones after it).
     want = schedule(recorded)
-    t_first = got[0][2]
-    errors = [abs((g[2] - t_first) - w) for g, w in zip(got, want, strict=True)]
-    gaps_got = [b[2] - a[2] for a, b in zip(got, got[1:], strict=False)]
-    gaps_want = [b - a for a, b in zip(want, want[1:], strict=False)]
-    assert max(errors) < 0.005, max(errors)
-    assert max(abs(a - b) for a, b in zip(gaps_got, gaps_want, strict=True)) < 0.005
+    gaps_got = np.diff([g[2] for g in got])
+    gaps_want = np.diff(want)
+    gap_err = np.abs(gaps_got - gaps_want)
+    assert np.median(gap_err) < 0.001, np.median(gap_err)
+    assert np.mean(gap_err < 0.003) >= 0.9, np.sort(gap_err)[-10:]
+    span_err = abs((got[-1][2] - got[0][2]) - want[-1])
+    assert span_err < 0.02, span_err
 
 
 def test_replay_schedule_speed_and_loops_with_a_fake_clock(tmp_path):

@@ -56,6 +56,15 @@ def _signed_phi(p: np.ndarray) -> np.ndarray:
     return phi * sign
 
 
+def pattern_changes(messages: Sequence[Recorded], prefix: str) -> list[tuple[float, Any]]:
+    """(time s since start, version) of every ``<prefix>/pattern`` message."""
+    if not messages:
+        return []
+    t0 = messages[0].log_time
+    return [((m.log_time - t0) / 1e9, m.value.get("version"))
+            for m in messages if m.key == f"{prefix}/pattern" and isinstance(m.value, dict)]
+
+
 def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, int]]:
     """The experiment figure; returns ``(figure, counts)`` with tiles and links drawn."""
     import matplotlib.pyplot as plt
@@ -63,7 +72,8 @@ def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, in
     data = series(messages, prefix)
     if not data:
         raise ParamError("file", "recording", f"a recording with {prefix}/tile/<id>/state")
-    fig, axes = plt.subplots(3, 1, figsize=(10, 8.5), sharex=True, dpi=110)
+    fig, axes = plt.subplots(3, 1, figsize=(12, 8.5), sharex=True, dpi=110)
+    by_index = {tuple(d["index"]): tid for tid, d in data.items() if d["index"]}
     colours = plt.get_cmap("tab10" if len(data) <= 10 else "tab20")
     links = 0
     ids = sorted(data, key=lambda s: (0, int(s)) if s.lstrip("-").isdigit() else (1, s))
@@ -77,7 +87,10 @@ def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, in
         for direction, a in d["alpha"].items():
             if direction not in ("E", "N") and len(d["alpha"]) > 1:
                 continue  # each link once: from its west / south tile
-            axes[2].plot(d["time"], a, "-", color=c, lw=1.2, label=f"{tid}:{direction}")
+            step = {"E": (1, 0), "N": (0, 1), "W": (-1, 0), "S": (0, -1)}[direction]
+            other = by_index.get((d["index"][0] + step[0], d["index"][1] + step[1])
+                                 if d["index"] else None, "?")
+            axes[2].plot(d["time"], a, "-", color=c, lw=1.2, label=f"{tid}–{other} ({direction})")
             mat = d["material"].get(direction)
             if mat is not None and np.isfinite(mat).any():
                 axes[2].plot(d["time"], mat, ":", color=c, lw=1.0)
@@ -86,11 +99,19 @@ def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, in
     axes[1].set_ylabel("r (mm)\n— meas  -- cmd")
     axes[2].set_ylabel("α per link (mm)\n— α  ··· L")
     axes[2].set_xlabel("time since start of recording (s)")
-    axes[0].legend(fontsize=7, ncol=min(5, len(ids)), loc="upper right")
+    axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="tile (i, j)",
+                   title_fontsize=7)
     if links:
-        axes[2].legend(fontsize=6, ncol=min(6, links), loc="upper right")
+        axes[2].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), title="link",
+                       title_fontsize=7, ncol=1 + links // 14)
+    changes = pattern_changes(messages, prefix)
     for ax in axes:
         ax.grid(alpha=0.3)
+        for t, _v in changes:
+            ax.axvline(t, color="#616161", ls="-.", lw=0.8)
+    for t, v in changes:
+        axes[0].annotate(f"pattern v{v}", (t, 1.0), xycoords=("data", "axes fraction"),
+                         xytext=(3, -10), textcoords="offset points", fontsize=7, color="#424242")
     fig.tight_layout()
     return fig, {"tiles": len(ids), "links": links}
 

@@ -57,9 +57,12 @@ def draw(ax: Any, tiles: Sequence[TileView], strips: Sequence[StripView],
         plate.set_gid("plate")
         ax.add_collection3d(plate)
         counts["plates"] += 1
-        top = t.plate[:, 2].max() + 18.0
-        ax.text(t.centre[0], t.centre[1], top, f"{t.id}\n{t.mode}", ha="center", va="bottom",
-                fontsize=7, color=MODE_COLOURS.get(t.mode, "#212121"), zorder=10)
+        top = t.plate[:, 2].max() + 25.0
+        colour = MODE_COLOURS.get(t.mode, "#212121")
+        ax.text(t.centre[0], t.centre[1], top, f"{t.id} {t.mode}", ha="center", va="bottom",
+                fontsize=7, color=colour, zorder=1000,
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": colour, "alpha": 0.85,
+                      "lw": 0.6})
     _frame(ax, tiles)
     present = sorted({s.status for s in strips}, key=list(STRIP_COLOURS).index)
     if present:
@@ -96,8 +99,8 @@ def new_figure(size: tuple[float, float] = (10.0, 6.0)) -> tuple[Any, Any]:
 
     fig = plt.figure(figsize=size, dpi=110)
     ax = fig.add_subplot(projection="3d")
-    ax.view_init(elev=30, azim=-62)
-    fig.subplots_adjust(left=0, right=1, bottom=0, top=0.95)
+    ax.view_init(elev=32, azim=-64)
+    fig.subplots_adjust(left=0, right=1, bottom=0, top=1)
     return fig, ax
 
 

@@ -42,7 +42,7 @@ def save_still(states: States, out: str | Path, spacing: float, material: float 
         raise ParamError("source", "no tile states", "at least one tile state message")
     fig, counts = figure_of(states, spacing, material, title)
     try:
-        fig.savefig(out)
+        fig.savefig(out, bbox_inches="tight", pad_inches=0.15)
     finally:
         plt.close(fig)
     return counts
