@@ -120,3 +120,33 @@ def test_replay_schedule_speed_and_loops_with_a_fake_clock(tmp_path):
     assert max(abs(t - e) for (t, _), e in zip(puts, expect, strict=True)) < 0.0007
     with pytest.raises(ValueError, match="speed"):
         schedule(msgs, 0.0)
+
+
+def test_record_and_replay_command_lines(tmp_path, capsys):
+    from tooling_support import run_sim, zargs
+
+    src = tmp_path / "src.mcap"
+    write_synthetic(str(src), grid(2, 1), duration=0.4, rate=50.0, change_at=0.2)
+    n_src = len(read_all(src))
+    out = tmp_path / "rec.mcap"
+    with router() as (port, _r):
+        # `sim replay` in a thread feeds `sim record` running in the main thread
+        def replay_later():
+            time.sleep(0.4)
+            assert run_sim(["replay", str(src), "--speed", "2", *zargs(port)]) == 0
+
+        t = threading.Thread(target=replay_later)
+        t.start()
+        try:
+            assert run_sim(["record", "--duration", "1.2", str(out), *zargs(port)]) == 0
+        finally:
+            t.join(5)
+    got = read_all(out)
+    assert [m.key for m in got] == [m.key for m in read_all(src)]
+    assert [m.value for m in got] == [m.value for m in read_all(src)]
+    span = (got[-1].log_time - got[0].log_time) / 1e9
+    assert span == pytest.approx(0.38 / 2, abs=0.03)
+    err = capsys.readouterr().err
+    assert f"recorded {n_src} messages" in err and f"replayed {n_src} messages" in err
+    assert run_sim(["record", str(tmp_path / "x.txt")]) == 2
+    assert run_sim(["replay", str(src), "--speed", "0"]) == 2

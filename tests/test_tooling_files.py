@@ -1,0 +1,135 @@
+"""Export, view and plot from a synthetic 2 × 5 recording (no Zenoh needed)."""
+
+from __future__ import annotations
+
+import csv
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+from tooling_support import MATERIAL, grid, run_sim, states_at, write_synthetic
+
+from sim.tooling import scene
+from sim.tooling.export import columns
+from sim.tooling.recording import read_all
+from sim.tooling.render import frames, latest_states
+from sim.tooling.view import figure_of
+from tilenode.geometry import DEFAULT_GEOMETRY
+
+TILES = grid(5, 2)
+
+
+@pytest.fixture
+def recording(tmp_path):
+    path = tmp_path / "run.mcap"
+    write_synthetic(str(path), TILES, duration=1.0, rate=50.0, change_at=0.5)
+    return path
+
+
+def test_export_writes_one_csv_per_tile_with_the_columns_and_rows(recording, tmp_path):
+    out = tmp_path / "csv"
+    assert run_sim(["export", str(recording), "--csv", str(out)]) == 0
+    files = sorted(p.name for p in out.iterdir())
+    assert files == sorted(f"tile_{tid}.csv" for tid, _ in TILES)
+    with (out / "tile_6.csv").open() as f:  # (1, 1): neighbours E, W, S
+        rows = list(csv.reader(f))
+    assert rows[0] == columns({"E", "W", "S"})
+    assert rows[0][:4] == ["time", "t", "mode", "version"]
+    assert {"alpha_E", "alpha_W", "alpha_S", "material_E", "margin"} <= set(rows[0])
+    assert "alpha_N" not in rows[0]
+    assert len(rows) == 1 + 50
+    first = dict(zip(rows[0], rows[1], strict=True))
+    assert first["mode"] == "active" and first["version"] == "1"
+    assert float(first["meas_r"]) == pytest.approx(70.0)
+    assert float(first["material_E"]) == MATERIAL
+    assert float(first["margin"]) == pytest.approx(
+        MATERIAL - max(float(first[f"alpha_{d}"]) for d in "EWS"), abs=1e-3)
+    last = dict(zip(rows[0], rows[-1], strict=True))
+    assert last["version"] == "2" and float(last["time"]) == pytest.approx(0.98, abs=1e-3)
+
+
+def test_export_of_a_file_that_is_not_mcap_is_one_line_exit_2(tmp_path, capsys):
+    bad = tmp_path / "x.mcap"
+    bad.write_bytes(b"not an mcap file at all")
+    assert run_sim(["export", str(bad), "--csv", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "file=" in err[0]
+
+
+def test_view_png_from_recording_draws_every_tile_headless(recording, tmp_path, capsys):
+    out = tmp_path / "view.png"
+    assert run_sim(["view", "--from", str(recording), "--out", str(out), "--at", "0.6"]) == 0
+    assert out.stat().st_size > 20_000
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "10 tiles, 13 strips" in capsys.readouterr().err
+    states = latest_states(read_all(recording), "dms")
+    fig, counts = figure_of(states, 240.0, None)
+    try:
+        polys = [c for c in fig.axes[0].collections if isinstance(c, Poly3DCollection)]
+        assert sum(p.get_gid() == "plate" for p in polys) == 10 == counts["plates"]
+        assert sum(str(p.get_gid()).startswith("strip:") for p in polys) == 13  # 8 E + 5 N
+        assert counts["legs"] == 30
+        labels = {t.get_text() for t in fig.axes[0].texts}
+        assert labels == {f"{tid} active" for tid, _ in TILES}
+    finally:
+        plt.close(fig)
+
+
+def test_view_gif_animation_and_bad_out(recording, tmp_path, capsys):
+    out = tmp_path / "a.gif"
+    assert run_sim(["view", "--from", str(recording), "--out", str(out), "--fps", "5",
+                    "--duration", "0.4"]) == 0
+    from PIL import Image
+
+    with Image.open(out) as im:
+        assert im.n_frames == 3
+    assert run_sim(["view", "--from", str(recording), "--out", str(tmp_path / "a.bmp")]) == 2
+    assert "out=" in capsys.readouterr().err
+
+
+def test_frames_sample_the_latest_state_at_each_time(recording):
+    fr = frames(read_all(recording), "dms", fps=10.0)
+    assert len(fr) == 10
+    assert [round(t, 3) for t, _ in fr[:3]] == [0.0, 0.1, 0.2]
+    assert all(len(s) == 10 for _, s in fr)
+    assert fr[3][1]["0"]["t"] == pytest.approx(0.3)
+
+
+def test_scene_geometry_legs_close_and_strip_status():
+    states = {str(st["id"]): st for st in states_at(TILES, 0.52, 2)}
+    tiles, strips = scene.build(states, 240.0)
+    a = DEFAULT_GEOMETRY.half_leg
+    for t in tiles:
+        np.testing.assert_allclose(np.linalg.norm(t.joints - t.base, axis=1), a, atol=1e-6)
+        np.testing.assert_allclose(np.linalg.norm(t.tips - t.joints, axis=1), a, atol=1e-6)
+        np.testing.assert_allclose(t.base.mean(axis=0)[:2],
+                                   np.array(t.index) * 240.0, atol=1e-9)
+    for s in strips:
+        want = "violated" if s.alpha > MATERIAL else "taut" if s.alpha >= 90 else "slack"
+        assert s.status == want
+    assert {s.status for s in strips} == {"violated", "taut", "slack"}
+    assert scene.classify(50.0, None) == "unknown"
+
+
+def test_plot_writes_the_figure(recording, tmp_path):
+    out = tmp_path / "p.png"
+    assert run_sim(["plot", str(recording), "--out", str(out)]) == 0
+    assert out.stat().st_size > 20_000
+
+
+def test_view_live_png_from_zenoh(tmp_path, capsys):
+    import threading
+
+    from tooling_support import client, publish_run, router, zargs
+
+    out = tmp_path / "live.png"
+    with router() as (port, _r), client(port) as s:
+        t = threading.Thread(target=publish_run, args=(s, grid(3, 2), 1.0))
+        t.start()
+        try:
+            assert run_sim(["view", "--out", str(out), "--duration", "0.6", *zargs(port)]) == 0
+        finally:
+            t.join(5)
+    assert out.stat().st_size > 10_000
+    assert "6 tiles, 7 strips" in capsys.readouterr().err
