@@ -33,6 +33,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", metavar="FILE.mcap")
     p.add_argument("--speed", type=float, default=1.0, help="time factor (default 1)")
     p.add_argument("--loop", action="store_true", help="replay again and again until Ctrl-C")
+    p.add_argument("--only", action="append", metavar="KEYEXPR", default=[],
+                   help="replay only keys matching this key expression (repeatable)")
+    p.add_argument("--with-inputs", action="store_true",
+                   help="also replay command keys (pattern/set, tile/*/cmd, arm); off by default "
+                        "so a replay never commands a live array")
     add_zenoh_args(p)
     p.set_defaults(func=_replay)
 
@@ -68,16 +73,26 @@ async def _record_async(args: argparse.Namespace, opts) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from sim.tooling.recording import read_all
-    from sim.tooling.replay import Publishers, check_speed, replay
+    from sim.tooling.recording import prefix_of, read_all
+    from sim.tooling.replay import Publishers, check_speed, replay, select
     from sim.tooling.zsession import open_session
 
     check_speed(args.speed)
     opts = options_from_args(args)
-    messages = read_all(args.file)
+    recorded = read_all(args.file)
+    prefix = prefix_of(args.file)
+    messages = select(recorded, prefix, args.with_inputs, args.only)
     if not messages:
-        raise ParamError("file", args.file, "a recording with at least one message")
+        raise ParamError("file", args.file, "a recording with messages to replay",
+                         f"{len(recorded)} recorded, none selected")
+    if len(messages) < len(recorded):
+        print(f"replaying {len(messages)} of {len(recorded)} messages "
+              "(command keys need --with-inputs)", file=sys.stderr)
     with open_session(opts) as session:
+        live = _live_tokens(session, prefix)
+        if live:
+            print(f"warning: {live} live tokens under {prefix}/ (tiles or coordinator); "
+                  "replayed messages will mix with theirs", file=sys.stderr)
         pubs = Publishers(session)
         try:
             sent = replay(messages, pubs.put, args.speed, None if args.loop else 1)
@@ -88,6 +103,13 @@ def _replay(args: argparse.Namespace) -> int:
     if sent >= 0:
         print(f"replayed {sent} messages from {args.file}", file=sys.stderr)
     return 0
+
+
+def _live_tokens(session, prefix: str) -> int:
+    from tilenode.keys import Keys
+
+    return sum(1 for r in session.liveliness().get(Keys(prefix).all_alive, timeout=0.3)
+               if r.ok is not None)
 
 
 def _export(args: argparse.Namespace) -> int:

@@ -37,6 +37,35 @@ def schedule(messages: Sequence[Recorded], speed: float = 1.0) -> list[float]:
     return [(m.log_time - t0) / 1e9 / speed for m in messages]
 
 
+#: Schemas of keys that command a live system; replay leaves them out unless asked.
+INPUT_SCHEMAS = frozenset({"dms.PatternSet", "dms.TileCmd", "dms.Arm"})
+
+
+def select(messages: Sequence[Recorded], prefix: str, with_inputs: bool = False,
+           only: Sequence[str] = ()) -> list[Recorded]:
+    """Messages to replay: without command keys (``pattern/set``, ``tile/*/cmd``, ``arm``)
+    unless ``with_inputs``; only keys intersecting one of the ``only`` key expressions."""
+    from sim.tooling.schemas import schema_name
+
+    exprs = []
+    if only:
+        import zenoh
+
+        for e in only:
+            try:
+                exprs.append(zenoh.KeyExpr(e))
+            except Exception as err:  # zenoh raises its own error type
+                raise ParamError("only", e, "a Zenoh key expression", str(err)) from err
+    out = []
+    for m in messages:
+        if not with_inputs and schema_name(m.key, prefix) in INPUT_SCHEMAS:
+            continue
+        if exprs and not any(x.intersects(m.key) for x in exprs):
+            continue
+        out.append(m)
+    return out
+
+
 def wire_payload(msg: Recorded) -> bytes:
     """The bytes to publish for a recorded message (msgpack, or the original raw bytes)."""
     if msg.raw and isinstance(msg.value, dict) and "raw_base64" in msg.value:
