@@ -79,4 +79,4 @@ def table(rs: list[dict[str, Any]], coordinator_up: bool) -> str:
     worst = [r["margin_mm"] for r in rs if r["margin_mm"] is not None]
     lines.append(f"{len(rs)} tiles up, coordinator {'up' if coordinator_up else 'DOWN'}"
                  + (f", worst margin {min(worst):.1f} mm" if worst else ""))
-    return "\n".join(lines)
+    return "\n".join(line.rstrip() for line in lines)

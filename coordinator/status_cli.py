@@ -99,14 +99,22 @@ def _render(watch: Watch, as_json: bool) -> str:
     return table(rs, coord)
 
 
-def _run(args: argparse.Namespace) -> int:
+def _open(opts: Any) -> Any:
     import zenoh
 
+    try:
+        return zenoh.open(opts.to_config())
+    except zenoh.ZError as e:
+        raise ParamError("connect", ",".join(opts.connect) or opts.mode,
+                         "a reachable Zenoh router or peer", str(e).split(" at /")[0]) from e
+
+
+def _run(args: argparse.Namespace) -> int:
     _check("timeout", args.timeout, 600)
     _check("interval", args.interval, 600)
     opts = options_from_args(args)
     tty = sys.stdout.isatty()
-    with zenoh.open(opts.to_config()) as session:
+    with _open(opts) as session:
         watch = Watch(session, opts.prefix, args.timeout)
         try:
             deadline = time.monotonic() + args.timeout

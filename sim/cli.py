@@ -19,6 +19,7 @@ SUBCOMMANDS = [
     "sim.cmd_recording",
     "sim.cmd_view",
     "sim.cmd_topics",
+    "sim.cmd_foxglove",
 ]
 
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from sim import cmd_recording, cmd_topics, cmd_view
+from sim import cmd_foxglove, cmd_recording, cmd_topics, cmd_view
 from sim.tooling.recording import McapSink
 from tilenode import codec, kinematics
 from tilenode.cli_util import run_cli
@@ -65,7 +65,7 @@ def run_sim(argv: list[str]) -> int:
     """Run a tooling subcommand of ``sim`` (only this branch's modules registered)."""
     parser = argparse.ArgumentParser(prog="sim")
     sub = parser.add_subparsers(dest="command", required=True)
-    for mod in (cmd_recording, cmd_view, cmd_topics):
+    for mod in (cmd_recording, cmd_view, cmd_topics, cmd_foxglove):
         mod.register(sub)
     return run_cli(parser, argv)
 
