@@ -31,7 +31,11 @@ def test_export_writes_one_csv_per_tile_with_the_columns_and_rows(recording, tmp
     out = tmp_path / "csv"
     assert run_sim(["export", str(recording), "--csv", str(out)]) == 0
     files = sorted(p.name for p in out.iterdir())
-    assert files == sorted(f"tile_{tid}.csv" for tid, _ in TILES)
+    assert files == sorted([f"tile_{tid}.csv" for tid, _ in TILES] + ["pattern.csv"])
+    with (out / "pattern.csv").open() as f:
+        prow = list(csv.reader(f))
+    assert prow[0] == ["time", "version", "apply_at", "kind", "parameters"]
+    assert [r[1] for r in prow[1:]] == ["1", "2"] and '"phi":0.25' in prow[2][4]
     with (out / "tile_6.csv").open() as f:  # (1, 1): neighbours E, W, S
         rows = list(csv.reader(f))
     assert rows[0] == columns({"E", "W", "S"})

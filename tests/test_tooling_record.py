@@ -88,17 +88,22 @@ def test_replay_reproduces_keys_order_and_timing(tmp_path):
     assert sent == len(recorded) == len(got)
     assert [g[0] for g in got] == [m.key for m in recorded]
     assert [g[1] for g in got] == [m.value for m in recorded]
-    # Timing: on a shared 2-core box a sleep can overshoot by tens of ms now and then,
-    # so check the bulk of the gaps tightly and the whole span loosely (the schedule is
-    # absolute: a late message does not delay the ones after it).
-    want = schedule(recorded)
-    gaps_got = np.diff([g[2] for g in got])
-    gaps_want = np.diff(want)
-    gap_err = np.abs(gaps_got - gaps_want)
-    assert np.median(gap_err) < 0.001, np.median(gap_err)
-    assert np.mean(gap_err < 0.003) >= 0.85, np.sort(gap_err)[-10:]
-    span_err = abs((got[-1][2] - got[0][2]) - want[-1])
-    assert span_err < 0.02, span_err
+    # Timing. On the shared 2-core test box a thread can stall for 200 ms when the load is
+    # high, so use robust statistics: the median error against the schedule and the median
+    # error of the 20 ms gaps between ticks (the schedule is absolute, so a stall delays
+    # only the messages inside it; the fake-clock test below checks there is no drift).
+    want = np.array(schedule(recorded))
+    recv = np.array([g[2] for g in got])
+    err = np.abs(recv - want - np.median(recv - want))
+    gaps_got, gaps_want = np.diff(recv), np.diff(want)
+    tick = gaps_want > 0.01
+    gap_err = np.abs(gaps_got[tick] - gaps_want[tick])
+    info = (f"schedule error p50 {np.median(err) * 1e3:.2f} ms p90 "
+            f"{np.percentile(err, 90) * 1e3:.2f} ms; tick gap error p50 "
+            f"{np.median(gap_err) * 1e3:.2f} ms p90 {np.percentile(gap_err, 90) * 1e3:.2f} ms")
+    assert tick.sum() == 29
+    assert np.median(err) < 0.002, info
+    assert np.median(gap_err) < 0.0015, info
 
 
 def test_replay_schedule_speed_and_loops_with_a_fake_clock(tmp_path):
@@ -132,13 +137,13 @@ def test_record_and_replay_command_lines(tmp_path, capsys):
     with router() as (port, _r):
         # `sim replay` in a thread feeds `sim record` running in the main thread
         def replay_later():
-            time.sleep(0.4)
+            time.sleep(0.7)  # `sim record` has subscribed by then, even on a busy box
             assert run_sim(["replay", str(src), "--speed", "2", *zargs(port)]) == 0
 
         t = threading.Thread(target=replay_later)
         t.start()
         try:
-            assert run_sim(["record", "--duration", "1.2", str(out), *zargs(port)]) == 0
+            assert run_sim(["record", "--duration", "1.5", str(out), *zargs(port)]) == 0
         finally:
             t.join(5)
     got = read_all(out)
@@ -166,3 +171,20 @@ def test_replay_leaves_out_command_keys_unless_asked():
         "dms/tile/1/state", "dms/link/0/0/E"]
     with pytest.raises(ValueError, match="only="):
         select(msgs, "dms", only=["dms//x"])
+
+
+async def test_recording_starts_with_the_active_pattern_from_the_queryable(tmp_path):
+    from tooling_support import pattern
+
+    path = tmp_path / "q.mcap"
+    with router() as (port, _r), client(port) as coord, client(port) as rec_s:
+        q = coord.declare_queryable("dms/pattern",
+                                    lambda query: query.reply("dms/pattern",
+                                                              codec.encode(pattern(4, 12.0))))
+        time.sleep(0.1)
+        async with Recorder(rec_s, path):
+            await asyncio.sleep(0.05)
+        q.undeclare()
+    msgs = read_all(path)
+    assert [m.key for m in msgs] == ["dms/pattern"]
+    assert msgs[0].value["version"] == 4 and msgs[0].value["apply_at"] == 12.0

@@ -5,6 +5,8 @@ Columns: ``time`` (s since the recording's first message, receive time),
 (``cmd_delta``, ``cmd_phi`` rad, ``cmd_r`` mm, ``meas_*``), ``theta1..3``
 (rad), ``alpha_<dir>`` and ``material_<dir>`` (mm) per link direction the
 tile reported, and ``margin`` (min(L − α), mm; empty when unknown).
+``pattern.csv`` lists the pattern changes (time, version, apply_at, kind,
+the other parameters as JSON).
 """
 
 from __future__ import annotations
@@ -75,6 +77,27 @@ def tables(messages: list[Recorded], prefix: str) -> dict[str, tuple[list[str], 
     return out
 
 
+PATTERN_COLUMNS = ["time", "version", "apply_at", "kind", "parameters"]
+
+
+def pattern_rows(messages: list[Recorded], prefix: str) -> list[list[Any]]:
+    """Rows of ``pattern.csv``: every ``<prefix>/pattern`` message, parameters as JSON."""
+    import json
+
+    if not messages:
+        return []
+    t0 = messages[0].log_time
+    out = []
+    for m in messages:
+        if m.key == f"{prefix}/pattern" and isinstance(m.value, dict):
+            params = {k: v for k, v in m.value.items()
+                      if k not in ("version", "apply_at", "kind", "previous")}
+            out.append([round((m.log_time - t0) / 1e9, 6), _num(m.value.get("version")),
+                        _num(m.value.get("apply_at")), m.value.get("kind", ""),
+                        json.dumps(params, separators=(",", ":"))])
+    return out
+
+
 def _sort_key(tid: str) -> tuple[int, Any]:
     return (0, int(tid)) if tid.lstrip("-").isdigit() else (1, tid)
 
@@ -98,5 +121,13 @@ def write_csv(messages: list[Recorded], prefix: str, out_dir: str | Path) -> lis
             w = csv.writer(f)
             w.writerow(cols)
             w.writerows(rows)
+        paths.append(path)
+    prow = pattern_rows(messages, prefix)
+    if prow:
+        path = d / "pattern.csv"
+        with path.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(PATTERN_COLUMNS)
+            w.writerows(prow)
         paths.append(path)
     return paths

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import time
 from pathlib import Path
 from typing import Any
@@ -20,19 +21,27 @@ from tilenode.bridge import Inbox
 from tilenode.errors import ParamError
 from tilenode.keys import Keys
 
+log = logging.getLogger(__name__)
+
 
 class Recorder:
     """Record ``<prefix>/**`` from ``session`` into ``path`` while the context is open.
 
     ``log_time`` is the receive wall time: the loop's monotonic receive time
     mapped onto ``time.time_ns()`` once at start (no wall-clock jumps inside
-    a recording). Deletes are not recorded. :attr:`count` messages written,
+    a recording). On entry the active pattern is queried from the
+    coordinator's ``<prefix>/pattern`` queryable (``query_pattern``, up to
+    ``query_timeout`` s) so the recording starts with it. Deletes are not
+    recorded. :attr:`count` messages written,
     :attr:`dropped` lost in the inbox because the writer fell behind.
     """
 
     def __init__(self, session: Any, path: str | Path, prefix: str = "dms",
-                 maxlen: int = 65536) -> None:
+                 maxlen: int = 65536, query_pattern: bool = True,
+                 query_timeout: float = 0.5) -> None:
         self.session = session
+        self.query_pattern = query_pattern
+        self.query_timeout = query_timeout
         self.path = Path(path)
         self.keys = Keys(prefix)
         self._maxlen = maxlen
@@ -64,7 +73,19 @@ class Recorder:
         self._mono0 = loop.time()
         self._sub = self.session.declare_subscriber(self.keys.everything, self._inbox.callback)
         self._task = asyncio.create_task(self._run(), name="recorder")
+        if self.query_pattern:
+            await asyncio.to_thread(self._query_pattern)
         return self
+
+    def _query_pattern(self) -> None:
+        """Record the active pattern (the coordinator's queryable) so a recording starts with it."""
+        assert self._inbox is not None
+        try:
+            for reply in self.session.get(self.keys.pattern, timeout=self.query_timeout):
+                if reply.ok is not None:
+                    self._inbox.callback(reply.ok)
+        except Exception as e:  # no coordinator, or the session is closing: nothing to record
+            log.debug("pattern query failed: %s", e)
 
     async def _run(self) -> None:
         assert self._inbox is not None
