@@ -14,10 +14,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from tooling_support import client, grid, router, states_at  # noqa: E402
+from tooling_support import client, grid, router, states_at
 
-from sim.tooling.recorder import Recorder  # noqa: E402
-from tilenode import codec  # noqa: E402
+from sim.tooling.recorder import Recorder
+from tilenode import codec
 
 
 def publish(session, n: int) -> float:

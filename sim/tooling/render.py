@@ -68,6 +68,9 @@ def draw(ax: Any, tiles: Sequence[TileView], strips: Sequence[StripView],
     if present:
         ax.legend(handles=[Patch(color=STRIP_COLOURS[k], label=_LABELS[k]) for k in present],
                   loc="upper left", fontsize=7, framealpha=0.8)
+    known = [s.alpha - s.material for s in strips if s.material is not None]
+    if known:
+        title = f"{title}   worst α − L = {max(known):+.1f} mm".strip()
     if title:
         ax.set_title(title, fontsize=9)
     return counts
@@ -99,8 +102,8 @@ def new_figure(size: tuple[float, float] = (10.0, 6.0)) -> tuple[Any, Any]:
 
     fig = plt.figure(figsize=size, dpi=110)
     ax = fig.add_subplot(projection="3d")
-    ax.view_init(elev=32, azim=-64)
-    fig.subplots_adjust(left=0, right=1, bottom=0, top=1)
+    ax.view_init(elev=38, azim=-64)
+    fig.subplots_adjust(left=0, right=1, bottom=0, top=0.93)
     return fig, ax
 
 
