@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -137,3 +138,26 @@ def test_view_live_png_from_zenoh(tmp_path, capsys):
             t.join(5)
     assert out.stat().st_size > 10_000
     assert "6 tiles, 7 strips" in capsys.readouterr().err
+
+
+def test_every_recorded_message_matches_its_json_schema(recording):
+    jsonschema = pytest.importorskip("jsonschema")
+    from mcap.reader import make_reader
+
+    with recording.open("rb") as f:
+        reader = make_reader(f)
+        checked = 0
+        validators = {}
+        for schema, _, msg in reader.iter_messages():
+            if schema.id not in validators:
+                doc = json.loads(schema.data)
+                jsonschema.Draft202012Validator.check_schema(doc)
+                validators[schema.id] = jsonschema.Draft202012Validator(doc)
+            validators[schema.id].validate(json.loads(msg.data))
+            checked += 1
+    assert checked == 502
+
+
+def test_view_without_display_or_out_is_a_clear_error(recording, capsys):
+    assert run_sim(["view", "--from", str(recording)]) == 2
+    assert "no display" in capsys.readouterr().err
