@@ -85,6 +85,20 @@ _RULES: list[tuple[re.Pattern[str], str]] = [
 ]
 
 
+def _nullable(schema: dict[str, Any]) -> dict[str, Any]:
+    """Every property may also be null (a tile that has no measurement or clock yet)."""
+    props = {}
+    for name, sub in schema.get("properties", {}).items():
+        t = sub.get("type")
+        types = t if isinstance(t, list) else [t] if t else []
+        props[name] = {**sub, "type": sorted(set(types) | {"null"})} if types else sub
+    return {**schema, "properties": props}
+
+
+for _name in ("dms.TileState", "dms.Clock", "dms.Link"):
+    _SCHEMAS[_name] = _nullable(_SCHEMAS[_name])
+
+
 def schema_name(key: str, prefix: str) -> str:
     """Schema name for ``key`` (``dms.Any`` for keys outside the known space)."""
     rest = key[len(prefix) + 1:] if key.startswith(prefix + "/") else None
