@@ -181,7 +181,9 @@ async def test_recording_starts_with_the_active_pattern_from_the_queryable(tmp_p
         q = coord.declare_queryable("dms/pattern",
                                     lambda query: query.reply("dms/pattern",
                                                               codec.encode(pattern(4, 12.0))))
-        time.sleep(0.1)
+        deadline = time.monotonic() + 3.0  # until the queryable has reached the router
+        while not list(rec_s.get("dms/pattern", timeout=0.3)) and time.monotonic() < deadline:
+            time.sleep(0.05)
         async with Recorder(rec_s, path):
             await asyncio.sleep(0.05)
         q.undeclare()

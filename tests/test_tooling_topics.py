@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import threading
+import time
 
 import pytest
 from tooling_support import client, router, run_sim, zargs
@@ -17,6 +18,7 @@ class _Ticker:
     """Puts ``payload(k)`` on ``key`` every ``period`` s from a thread until closed."""
 
     def __init__(self, session, key, period, payload):
+        self.times: list[float] = []
         self._stop = threading.Event()
         self._t = threading.Thread(target=self._run, args=(session, key, period, payload))
         self._t.start()
@@ -24,6 +26,7 @@ class _Ticker:
     def _run(self, session, key, period, payload):
         k = 0
         while not self._stop.wait(period):
+            self.times.append(time.monotonic())
             session.put(key, payload(k))
             k += 1
 
@@ -90,7 +93,11 @@ def test_hz_reports_the_rate_per_key(capsys):
     reports = [json.loads(x) for x in capsys.readouterr().out.strip().splitlines()]
     last = {r["key"]: r for r in reports[-2:]}
     assert set(last) == {"dms/tile/0/state", "dms/clock"}
-    # a thread ticking with Event.wait: ~50 Hz and ~10 Hz, minus sleep overshoot
-    assert 35 <= last["dms/tile/0/state"]["rate"] <= 52
-    assert 7.5 <= last["dms/clock"]["rate"] <= 10.5
+    # the tickers aim at 50 Hz and 10 Hz; a busy box makes them slower, so compare with
+    # the rate they actually achieved (the window holds every message they sent)
+    for key, tick in (("dms/tile/0/state", a), ("dms/clock", b)):
+        sent = (len(tick.times) - 1) / (tick.times[-1] - tick.times[0])
+        assert last[key]["rate"] == pytest.approx(sent, rel=0.12), key
+        assert last[key]["min"] <= 1 / last[key]["rate"] <= last[key]["max"]
+    assert 25 <= last["dms/tile/0/state"]["rate"] <= 52
     assert math.isfinite(last["dms/clock"]["std"])
