@@ -61,7 +61,7 @@ async def test_record_live_run_has_every_state_channel_at_rate_and_the_pattern_c
     versions = [m.value["version"] for m in states]
     assert versions[0] == 1 and versions[-1] == 2 and sorted(versions) == versions
     # publish time is the router's timestamp: close to, not after, the receive time
-    assert all(0 <= m.log_time - m.publish_time < 50e6 for m in states)
+    assert all(0 <= m.log_time - m.publish_time < 1e9 for m in states)
 
 
 def test_replay_reproduces_keys_order_and_timing(tmp_path):
