@@ -10,8 +10,8 @@ import math
 import re
 from typing import Any
 
-COLUMNS = ("id", "index", "mode", "version", "offset_ms", "lateness_ms", "margin_mm", "faults",
-           "age_s")
+COLUMNS = ("id", "index", "mode", "version", "offset_s", "offset_err_ms", "lateness_ms",
+           "margin_mm", "faults", "age_s")
 
 
 def tile_of_alive(key: str, prefix: str) -> str | None:
@@ -34,12 +34,14 @@ def rows(alive: set[str], states: dict[str, tuple[dict[str, Any], float]],
     """One row per live tile id (sorted), with its latest state if any.
 
     ``states``: tile id → (state, receive time s on the same clock as ``now``).
-    Offsets and lateness in ms, margin in mm, age in s; None where unknown.
+    Clock offset (array time − the tile's clock) in s, its error estimate and the
+    tick lateness in ms, margin in mm, age in s; None where unknown.
     """
     out = []
     for tid in sorted(alive, key=lambda t: (0, int(t)) if t.lstrip("-").isdigit() else (1, t)):
         st, received = states.get(tid, ({}, None))
         off, late = _num(st.get("offset")), _num(st.get("lateness"))
+        err = _num(st.get("offset_err"))
         faults = st.get("faults") if isinstance(st.get("faults"), list) else []
         idx = st.get("index")
         out.append({
@@ -47,7 +49,8 @@ def rows(alive: set[str], states: dict[str, tuple[dict[str, Any], float]],
             "index": list(idx) if isinstance(idx, (list, tuple)) else None,
             "mode": st.get("mode"),
             "version": st.get("version"),
-            "offset_ms": None if off is None else round(off * 1e3, 3),
+            "offset_s": None if off is None else round(off, 6),
+            "offset_err_ms": None if err is None else round(err * 1e3, 3),
             "lateness_ms": None if late is None else round(late * 1e3, 3),
             "margin_mm": _num(st.get("margin")),
             "faults": [str(f) for f in faults],
@@ -65,13 +68,16 @@ def _cell(key: str, v: Any) -> str:
     if key == "faults":
         return ",".join(v) if v else "-"
     if isinstance(v, float):
+        if key == "offset_s":
+            return f"{v:.3f}"
         return f"{v:.1f}" if key in ("margin_mm", "age_s") else f"{v:.2f}"
     return str(v)
 
 
 def table(rs: list[dict[str, Any]], coordinator_up: bool) -> str:
     """A fixed-width text table with a header and a summary line."""
-    head = ["id", "index", "mode", "ver", "offset ms", "late ms", "margin mm", "faults", "age s"]
+    head = ["id", "index", "mode", "ver", "offset s", "±ms", "late ms", "margin mm", "faults",
+            "age s"]
     cells = [[_cell(k, r[k]) for k in COLUMNS] for r in rs]
     widths = [max([len(h)] + [len(c[i]) for c in cells]) for i, h in enumerate(head)]
     lines = ["  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))]

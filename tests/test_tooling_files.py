@@ -161,3 +161,15 @@ def test_every_recorded_message_matches_its_json_schema(recording):
 def test_view_without_display_or_out_is_a_clear_error(recording, capsys):
     assert run_sim(["view", "--from", str(recording)]) == 2
     assert "no display" in capsys.readouterr().err
+
+
+def test_periodic_pattern_republishes_are_not_changes():
+    from sim.tooling.export import pattern_rows
+    from sim.tooling.plots import pattern_changes
+    from sim.tooling.recording import Recorded
+
+    versions = [1, 1, 1, 2, 2, 3]
+    msgs = [Recorded("dms/pattern", k * 10**9, k * 10**9, {"version": v, "kind": "sine"}, "")
+            for k, v in enumerate(versions)]
+    assert pattern_changes(msgs, "dms") == [(0.0, 1), (3.0, 2), (5.0, 3)]
+    assert [r[1] for r in pattern_rows(msgs, "dms")] == [1, 2, 3]

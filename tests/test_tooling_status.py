@@ -60,7 +60,8 @@ def test_status_lists_tiles_with_tokens_and_drops_an_undeclared_one(capsys):
             t2 = out["tiles"][2]
             assert t2["index"] == [2, 0] and t2["mode"] == "active" and t2["version"] == 3
             assert t2["faults"] == ["overcurrent"]
-            assert t2["offset_ms"] == pytest.approx(-1.2)
+            assert t2["offset_s"] == pytest.approx(-0.0012)
+            assert t2["offset_err_ms"] == pytest.approx(0.1)
             assert t2["lateness_ms"] == pytest.approx(0.4)
             assert t2["margin_mm"] is not None and t2["age_s"] < 1.0
             tokens[1].undeclare()

@@ -81,7 +81,8 @@ PATTERN_COLUMNS = ["time", "version", "apply_at", "kind", "parameters"]
 
 
 def pattern_rows(messages: list[Recorded], prefix: str) -> list[list[Any]]:
-    """Rows of ``pattern.csv``: every ``<prefix>/pattern`` message, parameters as JSON."""
+    """Rows of ``pattern.csv``: each change of ``<prefix>/pattern`` (periodic republishes of
+    the same version are left out), parameters as JSON."""
     import json
 
     if not messages:
@@ -90,6 +91,8 @@ def pattern_rows(messages: list[Recorded], prefix: str) -> list[list[Any]]:
     out = []
     for m in messages:
         if m.key == f"{prefix}/pattern" and isinstance(m.value, dict):
+            if out and out[-1][1] == _num(m.value.get("version")):
+                continue
             params = {k: v for k, v in m.value.items()
                       if k not in ("version", "apply_at", "kind", "previous")}
             out.append([round((m.log_time - t0) / 1e9, 6), _num(m.value.get("version")),

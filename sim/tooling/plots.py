@@ -57,12 +57,18 @@ def _signed_phi(p: np.ndarray) -> np.ndarray:
 
 
 def pattern_changes(messages: Sequence[Recorded], prefix: str) -> list[tuple[float, Any]]:
-    """(time s since start, version) of every ``<prefix>/pattern`` message."""
+    """(time s since start, version) where the pattern version changes (the coordinator
+    republishes the active pattern periodically; repeats are not changes)."""
     if not messages:
         return []
     t0 = messages[0].log_time
-    return [((m.log_time - t0) / 1e9, m.value.get("version"))
-            for m in messages if m.key == f"{prefix}/pattern" and isinstance(m.value, dict)]
+    out: list[tuple[float, Any]] = []
+    for m in messages:
+        if m.key == f"{prefix}/pattern" and isinstance(m.value, dict):
+            v = m.value.get("version")
+            if not out or out[-1][1] != v:
+                out.append(((m.log_time - t0) / 1e9, v))
+    return out
 
 
 def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, int]]:
