@@ -34,6 +34,8 @@ def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
     p.add_argument("--prefix", default="dms")
     p.add_argument("--no-arm", action="store_true", help="do not arm the tiles at start")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="record every <prefix>/** message of the run into an MCAP file")
 
 
 def _config(args: argparse.Namespace):
@@ -57,6 +59,8 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
         raise ParamError("pattern", args.pattern, "one of " + ", ".join(PRESETS) +
                          " or a JSON update")
     cfg = _config(args)
+    if args.record and not args.record.lower().endswith(".mcap"):
+        raise ParamError("record", args.record, "a path ending in .mcap")
     tty = sys.stdout.isatty()
     procs = ArrayProcesses(cfg)
     print(f"spawning coordinator on {procs.endpoint} and {len(procs.tiles)} tiles "
@@ -66,7 +70,8 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
     start = time.monotonic()
     changed = False
     try:
-        with procs, Monitor(procs.endpoint, cfg.prefix) as mon:
+        with procs, _recording(args.record, procs.endpoint, cfg.prefix), \
+                Monitor(procs.endpoint, cfg.prefix) as mon:
             last_print = 0.0
             while args.duration is None or time.monotonic() - start < args.duration:
                 time.sleep(0.1)
@@ -116,6 +121,18 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
         print(f"  exit codes: {codes}")
     clean = all(c == 0 for c in codes.values())
     return 0 if clean and len(final) == len(procs.tiles) else 1
+
+
+def _recording(path: str | None, endpoint: str, prefix: str) -> Any:
+    """A :class:`sim.tooling.recorder.BackgroundRecorder` on ``endpoint``, or a no-op."""
+    import contextlib
+
+    if not path:
+        return contextlib.nullcontext()
+    from sim.tooling.recorder import BackgroundRecorder
+    from tilenode.zconfig import ZenohOptions
+
+    return BackgroundRecorder(ZenohOptions(connect=(endpoint,), prefix=prefix), path)
 
 
 def _spawn(args: argparse.Namespace) -> int:

@@ -190,3 +190,24 @@ async def test_recording_starts_with_the_active_pattern_from_the_queryable(tmp_p
     msgs = read_all(path)
     assert [m.key for m in msgs] == ["dms/pattern"]
     assert msgs[0].value["version"] == 4 and msgs[0].value["apply_at"] == 12.0
+
+
+def test_background_recorder_for_synchronous_callers(tmp_path):
+    from tooling_support import zargs
+
+    from sim.tooling.recorder import BackgroundRecorder
+    from tilenode.zconfig import ZenohOptions
+
+    path = tmp_path / "bg.mcap"
+    with router() as (port, _r), client(port) as pub:
+        opts = ZenohOptions(connect=(zargs(port)[1],))
+        with BackgroundRecorder(opts, path) as rec:
+            time.sleep(0.2)
+            sent = publish_run(pub, grid(2, 1), 0.3, 50.0, 0.1)
+            time.sleep(0.2)
+    assert sent == 2 * 15 + 2 + 8  # states, two patterns, clock at 25 Hz (every 2nd tick)
+    assert rec.count == sent and rec.dropped == 0
+    assert len(read_all(path)) == rec.count
+    with pytest.raises(ValueError, match="connect="):
+        with BackgroundRecorder(ZenohOptions(connect=("tcp/127.0.0.1:1",)), path):
+            pass

@@ -132,3 +132,59 @@ async def record(session: Any, path: str | Path, prefix: str, duration: float | 
         except TimeoutError:
             pass
     return rec.count, rec.dropped
+
+
+class BackgroundRecorder:
+    """:class:`Recorder` on its own thread, session and event loop, for synchronous callers
+    (``sim spawn --record``): ``with BackgroundRecorder(options, "run.mcap"): ...``.
+
+    Entering returns once the subscription is declared (errors opening the session or
+    the file are raised there); leaving stops, flushes and closes the file.
+    """
+
+    def __init__(self, options: Any, path: str | Path, prefix: str | None = None) -> None:
+        self.options = options
+        self.path = Path(path)
+        self.prefix = prefix or options.prefix
+        self.count = 0
+        self.dropped = 0
+        self._thread: Any = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._stop: asyncio.Event | None = None
+        self._error: BaseException | None = None
+
+    def __enter__(self) -> BackgroundRecorder:
+        import threading
+
+        ready = threading.Event()
+        self._thread = threading.Thread(target=lambda: asyncio.run(self._main(ready)),
+                                        name="recorder", daemon=True)
+        self._thread.start()
+        ready.wait()
+        if self._error is not None:
+            self._thread.join()
+            raise self._error
+        return self
+
+    async def _main(self, ready: Any) -> None:
+        from sim.tooling.zsession import open_session
+
+        self._loop = asyncio.get_running_loop()
+        self._stop = asyncio.Event()
+        try:
+            with open_session(self.options) as session:
+                async with Recorder(session, self.path, self.prefix) as rec:
+                    ready.set()
+                    await self._stop.wait()
+                self.count, self.dropped = rec.count, rec.dropped
+        except BaseException as e:  # handed to the caller's thread
+            self._error = e
+        finally:
+            ready.set()
+
+    def __exit__(self, *exc: object) -> None:
+        if self._loop is not None and self._stop is not None:
+            with contextlib.suppress(RuntimeError):  # loop already finished
+                self._loop.call_soon_threadsafe(self._stop.set)
+        if self._thread is not None:
+            self._thread.join(10)
