@@ -208,6 +208,6 @@ def test_background_recorder_for_synchronous_callers(tmp_path):
     assert sent == 2 * 15 + 2 + 8  # states, two patterns, clock at 25 Hz (every 2nd tick)
     assert rec.count == sent and rec.dropped == 0
     assert len(read_all(path)) == rec.count
+    bad = BackgroundRecorder(ZenohOptions(connect=("tcp/127.0.0.1:1",)), path)
     with pytest.raises(ValueError, match="connect="):
-        with BackgroundRecorder(ZenohOptions(connect=("tcp/127.0.0.1:1",)), path):
-            pass
+        bad.__enter__()
