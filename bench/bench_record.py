@@ -50,7 +50,7 @@ async def main(n: int) -> None:
             rec_dt = time.perf_counter() - t0
         size = path.stat().st_size
     print(f"published {n} states in {pub_dt:.2f} s ({n / pub_dt:,.0f} msg/s)")
-    print(f"recorded {rec.count} ({rec.dropped} dropped in the inbox) in {rec_dt:.2f} s "
+    print(f"recorded {rec.count} ({rec.dropped} dropped in the recorder queue) in {rec_dt:.2f} s "
           f"({rec.count / rec_dt:,.0f} msg/s)")
     print(f"file {size / 1e6:.2f} MB, {size / max(rec.count, 1):.0f} B/message (zstd chunks)")
 

@@ -173,3 +173,20 @@ def test_periodic_pattern_republishes_are_not_changes():
             for k, v in enumerate(versions)]
     assert pattern_changes(msgs, "dms") == [(0.0, 1), (3.0, 2), (5.0, 3)]
     assert [r[1] for r in pattern_rows(msgs, "dms")] == [1, 2, 3]
+
+
+def test_sink_converts_nan_bytes_and_keeps_odd_payloads_raw(tmp_path):
+    from sim.tooling.recording import McapSink
+    from sim.tooling.replay import wire_payload
+    from tilenode import codec
+
+    path = tmp_path / "odd.mcap"
+    with path.open("wb") as f:
+        sink = McapSink(f)
+        sink.add_payload("dms/tile/1/state", codec.encode({"margin": float("nan"), "b": b"\x01"}),
+                         10, 5)
+        sink.add_payload("dms/x", b"\xc1\xc1", 20)
+        sink.close()
+    a, b = read_all(path)
+    assert a.value == {"margin": None, "b": "AQ=="} and (a.log_time, a.publish_time) == (10, 5)
+    assert b.raw and b.schema == "dms.Raw" and wire_payload(b) == b"\xc1\xc1"

@@ -1,14 +1,19 @@
 """Live recording: every message under ``<prefix>/**`` into an MCAP file.
 
 :class:`Recorder` is an async context manager given an open Zenoh session
-(``sim record`` and ``sim spawn --record`` both use it). Samples are handed
-from Zenoh's threads to the loop by :class:`tilenode.bridge.Inbox` and
-written there, so the MCAP writer is only touched from one thread.
+(``sim record`` and ``sim spawn --record`` both use it). The Zenoh callback
+only stamps the receive time and appends to a deque; the loop drains it in
+batches every ``batch_s`` and writes there, so the MCAP writer is only
+touched from one thread. (Not :class:`tilenode.bridge.Inbox`: waking the
+loop once per message lost ~15 % of a 2 × 5 array's states on a busy box,
+where a bare subscriber lost none; batching keeps the loop asleep between
+drains.)
 """
 
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import logging
 import time
@@ -17,7 +22,6 @@ from typing import Any
 
 from sim.tooling.recording import McapSink
 from sim.tooling.zsession import timestamp_ns
-from tilenode.bridge import Inbox
 from tilenode.errors import ParamError
 from tilenode.keys import Keys
 
@@ -32,32 +36,41 @@ class Recorder:
     a recording). On entry the active pattern is queried from the
     coordinator's ``<prefix>/pattern`` queryable (``query_pattern``, up to
     ``query_timeout`` s) so the recording starts with it. Deletes are not
-    recorded. :attr:`count` messages written,
-    :attr:`dropped` lost in the inbox because the writer fell behind.
+    recorded. :attr:`count` messages written, :attr:`dropped` lost because more
+    than ``maxlen`` were waiting for the writer.
     """
 
     def __init__(self, session: Any, path: str | Path, prefix: str = "dms",
                  maxlen: int = 65536, query_pattern: bool = True,
-                 query_timeout: float = 0.5) -> None:
+                 query_timeout: float = 0.5, batch_s: float = 0.01) -> None:
         self.session = session
         self.query_pattern = query_pattern
         self.query_timeout = query_timeout
         self.path = Path(path)
         self.keys = Keys(prefix)
         self._maxlen = maxlen
+        self.batch_s = batch_s
         self._task: asyncio.Task[None] | None = None
         self._sub: Any = None
         self._sink: McapSink | None = None
         self._file: Any = None
-        self._inbox: Inbox | None = None
+        self._queue: collections.deque[tuple[str, bytes, bool, Any, float]] = collections.deque()
+        self.dropped = 0
+        self._mono0 = time.monotonic()
+        self._wall0 = time.time_ns()
 
     @property
     def count(self) -> int:
         return self._sink.count if self._sink else 0
 
-    @property
-    def dropped(self) -> int:
-        return self._inbox.dropped if self._inbox else 0
+    def _callback(self, sample: Any) -> None:
+        """Zenoh callback (Zenoh's thread): stamp and queue, nothing else."""
+        if len(self._queue) >= self._maxlen:
+            self.dropped += 1
+            return
+        put = not str(sample.kind).endswith("DELETE")
+        self._queue.append((str(sample.key_expr), sample.payload.to_bytes(), put,
+                            sample.timestamp, time.monotonic()))
 
     async def __aenter__(self) -> Recorder:
         if self.path.suffix.lower() != ".mcap":
@@ -67,11 +80,9 @@ class Recorder:
         except OSError as e:
             raise ParamError("file", str(self.path), "a writable path", str(e)) from e
         self._sink = McapSink(self._file, self.keys.prefix)
-        loop = asyncio.get_running_loop()
-        self._inbox = Inbox(loop, maxlen=self._maxlen)
         self._wall0 = time.time_ns()
-        self._mono0 = loop.time()
-        self._sub = self.session.declare_subscriber(self.keys.everything, self._inbox.callback)
+        self._mono0 = time.monotonic()
+        self._sub = self.session.declare_subscriber(self.keys.everything, self._callback)
         self._task = asyncio.create_task(self._run(), name="recorder")
         if self.query_pattern:
             await asyncio.to_thread(self._query_pattern)
@@ -79,39 +90,35 @@ class Recorder:
 
     def _query_pattern(self) -> None:
         """Record the active pattern (the coordinator's queryable) so a recording starts with it."""
-        assert self._inbox is not None
         try:
             for reply in self.session.get(self.keys.pattern, timeout=self.query_timeout):
                 if reply.ok is not None:
-                    self._inbox.callback(reply.ok)
+                    self._callback(reply.ok)
         except Exception as e:  # no coordinator, or the session is closing: nothing to record
             log.debug("pattern query failed: %s", e)
 
     async def _run(self) -> None:
-        assert self._inbox is not None
         while True:
-            msg = await self._inbox.get(timeout=0.5)
-            if msg is not None:
-                self._write(msg)
+            await asyncio.sleep(self.batch_s)
+            self._drain()
 
-    def _write(self, msg: Any) -> None:
-        if msg.kind != "put" or self._sink is None:
-            return
-        log_ns = self._wall0 + int((msg.received - self._mono0) * 1e9)
-        self._sink.add_payload(msg.key, msg.payload, log_ns, timestamp_ns(msg.timestamp))
+    def _drain(self) -> None:
+        q = self._queue
+        while q and self._sink is not None:
+            key, payload, put, ts, mono = q.popleft()
+            if put:
+                log_ns = self._wall0 + int((mono - self._mono0) * 1e9)
+                self._sink.add_payload(key, payload, log_ns, timestamp_ns(ts))
 
     async def __aexit__(self, *exc: object) -> None:
         if self._sub is not None:
             self._sub.undeclare()
             self._sub = None
-        await asyncio.sleep(0)  # let callbacks already scheduled on the loop land
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await self._task
-        if self._inbox is not None:
-            for msg in self._inbox.drain():
-                self._write(msg)
+        self._drain()
         if self._sink is not None:
             self._sink.close()
         if self._file is not None:

@@ -85,20 +85,34 @@ class McapSink:
 
     def add_json(self, key: str, value: Any, log_time_ns: int, publish_time_ns: int | None = None,
                  raw: bool = False) -> None:
-        """Write one decoded message (``value`` must be JSON-serialisable)."""
+        """Write one decoded message (bytes and non-finite floats are converted first)."""
+        try:
+            data = json.dumps(value, separators=(",", ":"), allow_nan=False).encode()
+        except (TypeError, ValueError):  # bytes, NaN/inf: the slower, converting path
+            data = json.dumps(to_jsonable(value), separators=(",", ":"),
+                              allow_nan=False).encode()
+        self.add_data(key, data, log_time_ns, publish_time_ns, raw)
+
+    def add_data(self, key: str, data: bytes, log_time_ns: int,
+                 publish_time_ns: int | None = None, raw: bool = False) -> None:
+        """Write one message already encoded as JSON text."""
         cid = self._channel(key, raw)
         seq = self._seq.get(cid, 0)
         self._seq[cid] = seq + 1
-        data = json.dumps(value, separators=(",", ":"), allow_nan=False).encode()
         self._writer.add_message(channel_id=cid, log_time=int(log_time_ns), data=data,
                                  publish_time=int(publish_time_ns or log_time_ns), sequence=seq)
         self.count += 1
 
     def add_payload(self, key: str, payload: bytes, log_time_ns: int,
                     publish_time_ns: int | None = None) -> None:
-        """Decode a wire payload and write it."""
-        value, ok = payload_to_json(payload)
-        self.add_json(key, value, log_time_ns, publish_time_ns, raw=not ok)
+        """Decode a wire payload and write it (undecodable bytes as ``raw_base64``)."""
+        try:
+            value = codec.decode(payload)
+        except ParamError:
+            raw = {"raw_base64": base64.b64encode(payload).decode("ascii")}
+            self.add_json(key, raw, log_time_ns, publish_time_ns, raw=True)
+            return
+        self.add_json(key, value, log_time_ns, publish_time_ns)
 
     def close(self) -> None:
         """Write the summary section (idempotent)."""
