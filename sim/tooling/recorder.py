@@ -4,10 +4,9 @@
 (``sim record`` and ``sim spawn --record`` both use it). The Zenoh callback
 only stamps the receive time and appends to a deque; the loop drains it in
 batches every ``batch_s`` and writes there, so the MCAP writer is only
-touched from one thread. (Not :class:`tilenode.bridge.Inbox`: waking the
-loop once per message lost ~15 % of a 2 × 5 array's states on a busy box,
-where a bare subscriber lost none; batching keeps the loop asleep between
-drains.)
+touched from one thread. (Not :class:`tilenode.bridge.Inbox`, which wakes
+the loop once per message: a 2 × 5 array sends ~2000 messages/s on
+``dms/**`` and batching keeps the loop asleep between drains.)
 """
 
 from __future__ import annotations
