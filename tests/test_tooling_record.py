@@ -11,7 +11,7 @@ from collections import Counter
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from tooling_support import client, grid, publish_run, router, write_synthetic
+from tooling_support import client, grid, publish_run, router, wait_matched, write_synthetic
 
 from sim.tooling.recorder import Recorder
 from sim.tooling.recording import read_all
@@ -26,9 +26,10 @@ async def test_record_live_run_has_every_state_channel_at_rate_and_the_pattern_c
     path = tmp_path / "run.mcap"
     with router() as (port, _r), client(port) as pub, client(port) as rec_s:
         async with Recorder(rec_s, path) as rec:
-            await asyncio.sleep(0.2)  # subscription reaches the router
             sent = await asyncio.to_thread(publish_run, pub, TILES, 1.0, RATE, 0.5)
-            await asyncio.sleep(0.2)
+            deadline = time.monotonic() + 3.0
+            while rec.count + rec.pending < sent and time.monotonic() < deadline:
+                await asyncio.sleep(0.02)
         assert rec.dropped == 0
     assert rec.count == sent
 
@@ -77,7 +78,7 @@ def test_replay_reproduces_keys_order_and_timing(tmp_path):
 
     with router() as (port, _r), client(port) as sub_s, client(port) as pub_s:
         sub = sub_s.declare_subscriber("dms/**", on_sample)
-        time.sleep(0.2)
+        assert wait_matched(pub_s, "dms/pattern")
         pubs = Publishers(pub_s)
         sent = replay(recorded, pubs.put, speed=1.0)
         deadline = time.monotonic() + 2.0
@@ -137,7 +138,8 @@ def test_record_and_replay_command_lines(tmp_path, capsys):
     with router() as (port, _r):
         # `sim replay` in a thread feeds `sim record` running in the main thread
         def replay_later():
-            time.sleep(0.7)  # `sim record` has subscribed by then, even on a busy box
+            with client(port) as c:
+                assert wait_matched(c, "dms/pattern", timeout=5.0)  # `sim record` is up
             assert run_sim(["replay", str(src), "--speed", "2", *zargs(port)]) == 0
 
         t = threading.Thread(target=replay_later)
@@ -202,9 +204,8 @@ def test_background_recorder_for_synchronous_callers(tmp_path):
     with router() as (port, _r), client(port) as pub:
         opts = ZenohOptions(connect=(zargs(port)[1],))
         with BackgroundRecorder(opts, path) as rec:
-            time.sleep(0.2)
             sent = publish_run(pub, grid(2, 1), 0.3, 50.0, 0.1)
-            time.sleep(0.2)
+            time.sleep(0.5)  # the last messages land
     assert sent == 2 * 15 + 2 + 8  # states, two patterns, clock at 25 Hz (every 2nd tick)
     assert rec.count == sent and rec.dropped == 0
     assert len(read_all(path)) == rec.count

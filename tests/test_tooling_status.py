@@ -19,6 +19,16 @@ from tilenode.keys import Keys
 KEYS = Keys()
 
 
+def _wait_tokens(session, n: int) -> None:
+    """Until the router knows ``n`` tokens (declarations travel asynchronously)."""
+    deadline = time.monotonic() + 3.0
+    while time.monotonic() < deadline:
+        if sum(1 for r in session.liveliness().get("dms/**/alive", timeout=0.5) if r.ok) == n:
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"{n} tokens never appeared")
+
+
 def _status(port: int, capsys) -> dict:
     capsys.readouterr()
     argv = ["status", "--json", "--once", "--timeout", "1.0", *zargs(port)]
@@ -54,6 +64,7 @@ def test_status_lists_tiles_with_tokens_and_drops_an_undeclared_one(capsys):
         coord = s.liveliness().declare_token(KEYS.coordinator_alive)
         pub = _States(s, [*tiles, (9, (5, 5))])  # tile 9 publishes but has no token
         try:
+            _wait_tokens(s, 4)
             out = _status(port, capsys)
             assert out["coordinator"] == "up"
             assert [t["id"] for t in out["tiles"]] == [0, 1, 2]
@@ -66,7 +77,7 @@ def test_status_lists_tiles_with_tokens_and_drops_an_undeclared_one(capsys):
             assert t2["margin_mm"] is not None and t2["age_s"] < 1.0
             tokens[1].undeclare()
             coord.undeclare()
-            time.sleep(0.1)
+            _wait_tokens(s, 2)
             out = _status(port, capsys)
             assert [t["id"] for t in out["tiles"]] == [0, 2]
             assert out["coordinator"] == "down"
@@ -97,10 +108,11 @@ def test_status_drops_a_sigkilled_tile(capsys):
                                  stdout=subprocess.PIPE, text=True)
         try:
             assert child.stdout.readline().strip() == "ready"
+            _wait_tokens(s, 2)
             assert [t["id"] for t in _status(port, capsys)["tiles"]] == [3, 7]
             child.kill()
             child.wait(5)
-            time.sleep(0.2)
+            _wait_tokens(s, 1)
             out = _status(port, capsys)
             assert [t["id"] for t in out["tiles"]] == [3]
             assert out["tiles"][0]["mode"] is None  # no state published: shown, fields empty

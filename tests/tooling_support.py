@@ -57,6 +57,20 @@ def client(port: int) -> Any:
     return zenoh.open(_config("client", port))
 
 
+def wait_matched(session: Any, key: str, timeout: float = 3.0) -> bool:
+    """Until some subscriber matches ``key`` (subscriptions travel asynchronously)."""
+    pub = session.declare_publisher(key)
+    try:
+        deadline = time.monotonic() + timeout
+        while not pub.matching_status.matching:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.005)
+        return True
+    finally:
+        pub.undeclare()
+
+
 def zargs(port: int) -> list[str]:
     return ["--connect", f"tcp/127.0.0.1:{port}"]
 
@@ -113,13 +127,18 @@ def publish_run(session: Any, tiles: list[tuple[int, tuple[int, int]]], duration
                 rate: float = 50.0, change_at: float = 0.5, prefix: str = "dms") -> int:
     """Publish states at ``rate`` Hz, the clock at 20 Hz and a pattern change (BLOCK).
 
-    Absolute monotonic schedule. Returns the number of messages put.
+    Waits (up to 3 s) until a subscriber matches the first tile's state key, then
+    publishes on an absolute monotonic schedule. Returns the number of messages put.
     """
     keys = Keys(prefix)
     block = zenoh.CongestionControl.BLOCK
     pubs = {tid: session.declare_publisher(keys.tile_state(tid), congestion_control=block)
             for tid, _ in tiles}
     clock_pub = session.declare_publisher(keys.clock, congestion_control=block)
+    first = pubs[tiles[0][0]]
+    deadline = time.monotonic() + 3.0  # until the subscriber under test is known
+    while not first.matching_status.matching and time.monotonic() < deadline:
+        time.sleep(0.005)
     session.put(keys.pattern, codec.encode(pattern(1, 0.0)), congestion_control=block)
     n, start, version, k = 1, time.monotonic(), 1, 0
     while k / rate < duration:

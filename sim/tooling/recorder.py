@@ -62,6 +62,11 @@ class Recorder:
     def count(self) -> int:
         return self._sink.count if self._sink else 0
 
+    @property
+    def pending(self) -> int:
+        """Messages received but not written yet."""
+        return len(self._queue)
+
     def _callback(self, sample: Any) -> None:
         """Zenoh callback (Zenoh's thread): stamp and queue, nothing else."""
         if len(self._queue) >= self._maxlen:
