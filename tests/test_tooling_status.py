@@ -7,6 +7,7 @@ import subprocess
 import sys
 import threading
 import time
+import uuid
 
 import pytest
 from tooling_support import client, grid, router, states_at, zargs
@@ -16,22 +17,30 @@ from coordinator.status import rows, table
 from tilenode import codec
 from tilenode.keys import Keys
 
-KEYS = Keys()
+# A prefix of its own per test run: a tile process of an earlier test still reconnecting to
+# a reused port must not show up here.
+KEYS = Keys("st" + uuid.uuid4().hex[:8])
+
+
+def _tokens(session) -> set[str]:
+    return {str(r.ok.key_expr) for r in session.liveliness().get(KEYS.all_alive, timeout=0.5)
+            if r.ok}
 
 
 def _wait_tokens(session, n: int) -> None:
     """Until the router knows ``n`` tokens (declarations travel asynchronously)."""
     deadline = time.monotonic() + 3.0
     while time.monotonic() < deadline:
-        if sum(1 for r in session.liveliness().get("dms/**/alive", timeout=0.5) if r.ok) == n:
+        if len(_tokens(session)) == n:
             return
         time.sleep(0.02)
-    raise AssertionError(f"{n} tokens never appeared")
+    raise AssertionError(f"{n} tokens never appeared: {sorted(_tokens(session))}")
 
 
 def _status(port: int, capsys) -> dict:
     capsys.readouterr()
-    argv = ["status", "--json", "--once", "--timeout", "1.0", *zargs(port)]
+    argv = ["status", "--json", "--once", "--timeout", "1.0", "--prefix", KEYS.prefix,
+            *zargs(port)]
     assert coordinator_main(argv) == 0
     return json.loads(capsys.readouterr().out)
 
@@ -95,7 +104,7 @@ c.insert_json5("mode", '"client"')
 c.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
 c.insert_json5("scouting/multicast/enabled", "false")
 with zenoh.open(c) as s:
-    tok = s.liveliness().declare_token("dms/tile/7/alive")
+    tok = s.liveliness().declare_token(sys.argv[2] + "/tile/7/alive")
     print("ready", flush=True)
     time.sleep(60)
 """
@@ -104,7 +113,8 @@ with zenoh.open(c) as s:
 def test_status_drops_a_sigkilled_tile(capsys):
     with router() as (port, _r), client(port) as s:
         tok = s.liveliness().declare_token(KEYS.tile_alive(3))
-        child = subprocess.Popen([sys.executable, "-c", _CHILD, f"tcp/127.0.0.1:{port}"],
+        child = subprocess.Popen([sys.executable, "-c", _CHILD, f"tcp/127.0.0.1:{port}",
+                                  KEYS.prefix],
                                  stdout=subprocess.PIPE, text=True)
         try:
             assert child.stdout.readline().strip() == "ready"
