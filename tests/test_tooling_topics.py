@@ -15,7 +15,8 @@ from tilenode import codec
 
 
 class _Ticker:
-    """Puts ``payload(k)`` on ``key`` every ``period`` s from a thread until closed."""
+    """Puts ``payload(k)`` on ``key`` every ``period`` s from a thread until closed
+    (absolute schedule: a late put is followed by quicker ones, the average rate holds)."""
 
     def __init__(self, session, key, period, payload):
         self.times: list[float] = []
@@ -24,8 +25,8 @@ class _Ticker:
         self._t.start()
 
     def _run(self, session, key, period, payload):
-        k = 0
-        while not self._stop.wait(period):
+        k, start = 0, time.monotonic()
+        while not self._stop.wait(max(0.0, start + (k + 1) * period - time.monotonic())):
             self.times.append(time.monotonic())
             session.put(key, payload(k))
             k += 1
@@ -93,11 +94,9 @@ def test_hz_reports_the_rate_per_key(capsys):
     reports = [json.loads(x) for x in capsys.readouterr().out.strip().splitlines()]
     last = {r["key"]: r for r in reports[-2:]}
     assert set(last) == {"dms/tile/0/state", "dms/clock"}
-    # the tickers aim at 50 Hz and 10 Hz; a busy box makes them slower, so compare with
-    # the rate they actually achieved (the window holds every message they sent)
-    for key, tick in (("dms/tile/0/state", a), ("dms/clock", b)):
-        sent = (len(tick.times) - 1) / (tick.times[-1] - tick.times[0])
-        assert last[key]["rate"] == pytest.approx(sent, rel=0.12), key
+    # the tickers keep 50 Hz and 10 Hz on average; the window (5 s) holds every message
+    # received, about 1.2 s of them; a stall of the busy box at an edge shifts it a little
+    for key, nominal in (("dms/tile/0/state", 50.0), ("dms/clock", 10.0)):
+        assert last[key]["rate"] == pytest.approx(nominal, rel=0.2), key
         assert last[key]["min"] <= 1 / last[key]["rate"] <= last[key]["max"]
-    assert 25 <= last["dms/tile/0/state"]["rate"] <= 52
     assert math.isfinite(last["dms/clock"]["std"])
