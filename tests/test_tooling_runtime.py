@@ -15,22 +15,23 @@ from sim.tooling.recording import read_all
 
 
 @pytest.mark.slow
-def test_spawned_array_is_recorded_and_listed_by_status(tmp_path):
+def test_spawned_array_is_recorded_and_listed_by_status(tmp_path, capsys):
+    from coordinator.cli import main as coordinator_main
+
     port, path = free_port(), tmp_path / "spawn.mcap"
     spawn = subprocess.Popen(
         [sys.executable, "-m", "sim", "spawn", "--grid", "1x3", "--port", str(port),
-         "--duration", "6", "--rate", "50", "--record", str(path), "--json"],
+         "--duration", "9", "--rate", "50", "--record", str(path), "--json"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         status = None
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 8.0
         while time.monotonic() < deadline:  # until the three tiles and the coordinator are up
-            out = subprocess.run(
-                [sys.executable, "-m", "coordinator", "status", "--json", "--once",
-                 "--timeout", "1", "--connect", f"tcp/127.0.0.1:{port}"],
-                capture_output=True, text=True, timeout=20)
-            if out.returncode == 0:
-                status = json.loads(out.stdout)
+            capsys.readouterr()
+            rc = coordinator_main(["status", "--json", "--once", "--timeout", "1",
+                                   "--connect", f"tcp/127.0.0.1:{port}"])
+            if rc == 0:
+                status = json.loads(capsys.readouterr().out)
                 if len(status["tiles"]) == 3 and status["coordinator"] == "up":
                     break
             time.sleep(0.3)
