@@ -212,3 +212,40 @@ def test_background_recorder_for_synchronous_callers(tmp_path):
     bad = BackgroundRecorder(ZenohOptions(connect=("tcp/127.0.0.1:1",)), path)
     with pytest.raises(ValueError, match="connect="):
         bad.__enter__()
+
+
+class _FakeSession:
+    """Just enough of a Zenoh session for the Recorder (no network)."""
+
+    class _Sub:
+        def undeclare(self):
+            pass
+
+    def declare_subscriber(self, key, callback):
+        self.callback = callback
+        return self._Sub()
+
+    def get(self, key, timeout):
+        return []
+
+
+class _Sample:
+    def __init__(self, key, payload):
+        self.key_expr, self.kind, self.timestamp = key, "SampleKind.PUT", None
+        self.payload = type("P", (), {"to_bytes": lambda _s: payload})()
+
+
+async def test_a_writer_failure_is_reported_not_swallowed(tmp_path, monkeypatch):
+    from sim.tooling import recording
+
+    def disk_full(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    fake = _FakeSession()
+    rec = Recorder(fake, tmp_path / "f.mcap")
+    with pytest.raises(ValueError, match="writing stopped"):
+        async with rec:
+            monkeypatch.setattr(recording.McapSink, "add_payload", disk_full)
+            fake.callback(_Sample("dms/tile/1/state", codec.encode({"id": 1})))
+            await asyncio.sleep(0.05)
+    assert rec.count == 0

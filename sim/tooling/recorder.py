@@ -118,15 +118,25 @@ class Recorder:
         if self._sub is not None:
             self._sub.undeclare()
             self._sub = None
+        failed: BaseException | None = None
         if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
-        self._drain()
-        if self._sink is not None:
-            self._sink.close()
-        if self._file is not None:
-            self._file.close()
+            if self._task.done():  # the writer died (e.g. disk full)
+                failed = None if self._task.cancelled() else self._task.exception()
+            else:
+                self._task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await self._task
+        try:
+            if failed is None:
+                self._drain()
+            if self._sink is not None:
+                self._sink.close()
+        finally:
+            if self._file is not None:
+                self._file.close()
+        if failed is not None:
+            raise ParamError("file", str(self.path), "a writable MCAP file",
+                             f"writing stopped: {failed}") from failed
 
 
 async def record(session: Any, path: str | Path, prefix: str, duration: float | None,
