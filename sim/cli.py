@@ -18,6 +18,10 @@ SUBCOMMANDS = [
     "sim.cmd_runtime",
     "sim.cmd_analysis",
     "sim.cmd_objects",
+    "sim.cmd_recording",
+    "sim.cmd_view",
+    "sim.cmd_topics",
+    "sim.cmd_foxglove",
 ]
 
 

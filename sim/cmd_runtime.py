@@ -65,6 +65,8 @@ def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
                    help="s of neighbour silence before a simulated tile holds (default 0.5: a "
                         "busy desktop can stall a process longer than the 0.12 s used for "
                         "real tiles)")
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="record every <prefix>/** message of the run into an MCAP file")
 
 
 def _config(args: argparse.Namespace):
@@ -94,6 +96,8 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
         raise ParamError("pattern", args.pattern, "one of " + ", ".join(PRESETS) +
                          " or a JSON update")
     cfg = _config(args)
+    if args.record and not args.record.lower().endswith(".mcap"):
+        raise ParamError("record", args.record, "a path ending in .mcap")
     tty = sys.stdout.isatty()
     procs = ArrayProcesses(cfg)
     print(f"spawning coordinator on {procs.endpoint} and {len(procs.tiles)} tiles "
@@ -103,7 +107,8 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
     start = time.monotonic()
     changed = False
     try:
-        with procs, Monitor(procs.endpoint, cfg.prefix) as mon:
+        with procs, _recording(args.record, procs.endpoint, cfg.prefix), \
+                Monitor(procs.endpoint, cfg.prefix) as mon:
             last_print = 0.0
             while args.duration is None or time.monotonic() - start < args.duration:
                 time.sleep(0.1)
@@ -153,6 +158,18 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
         print(f"  exit codes: {codes}")
     clean = all(c == 0 for c in codes.values())
     return 0 if clean and len(final) == len(procs.tiles) else 1
+
+
+def _recording(path: str | None, endpoint: str, prefix: str) -> Any:
+    """A :class:`sim.tooling.recorder.BackgroundRecorder` on ``endpoint``, or a no-op."""
+    import contextlib
+
+    if not path:
+        return contextlib.nullcontext()
+    from sim.tooling.recorder import BackgroundRecorder
+    from tilenode.zconfig import ZenohOptions
+
+    return BackgroundRecorder(ZenohOptions(connect=(endpoint,), prefix=prefix), path)
 
 
 def _spawn(args: argparse.Namespace) -> int:
