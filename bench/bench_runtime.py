@@ -41,79 +41,115 @@ def rss_mb(pid: int) -> float:
     return float("nan")
 
 
+def machine_cpu() -> tuple[float, float]:
+    """(busy, total) jiffies of the whole machine from /proc/stat."""
+    with open("/proc/stat") as f:
+        vals = [int(x) for x in f.readline().split()[1:]]
+    idle = vals[3] + vals[4]
+    return sum(vals) - idle, sum(vals)
+
+
+def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1) -> dict:
+    """Run an array, change the pattern half-way, return the figures (see module doc)."""
+    initial = json.dumps({"preset": "A", "phi_max": 0.08})
+    procs = ArrayProcesses(SpawnConfig(grid=grid, pattern=initial, rate=rate,
+                                       agents_per_process=agents_per_process,
+                                       tile_args=("--neighbour-timeout", "1.0",
+                                                  "--overrun-limit", "10000")))
+    procs.start()
+    try:
+        with Monitor(procs.endpoint, history=1_000_000) as mon:
+            n = len(procs.tiles)
+            assert mon.wait_for(lambda m: len(m.latest) == n and all(
+                s["mode"] == "active" for s in m.latest.values()), 120), {
+                t: (s["mode"], s["reason"]) for t, s in mon.snapshot().items()}
+            time.sleep(2.0)
+            pids = {p.pid for p in procs.agents.values()}
+            cpu0 = {pid: cpu_seconds(pid) for pid in pids}
+            m0 = machine_cpu()
+            w0 = time.monotonic()
+            with mon.lock:
+                for h in mon.history.values():
+                    h.clear()
+            time.sleep(duration / 2)
+            v0 = max(s["version"] for s in mon.snapshot().values())
+            t_put = time.monotonic()
+            mon.put(mon.keys.pattern_set, json.dumps({"f_s": 0.5}).encode())
+            assert mon.wait_for(lambda m: all(s["version"] > v0 for s in m.latest.values()), 10)
+            time.sleep(duration / 2)
+            w1 = time.monotonic()
+            m1 = machine_cpu()
+            cpu1 = {pid: cpu_seconds(pid) for pid in pids}
+            rss = {pid: rss_mb(pid) for pid in pids}
+            with mon.lock:
+                hist = {tid: [s for _, s in h] for tid, h in mon.history.items()}
+                pattern = mon.patterns[-1]
+                pattern = next(p for p in mon.patterns if p["version"] == v0 + 1)
+    finally:
+        codes = procs.stop()
+
+    late = np.array([s["lateness"] for h in hist.values() for s in h if s["t"] is not None])
+    grid_t = np.arange(w0 + 0.5, w1 - 0.5, 0.02)
+    offs = []
+    for h in hist.values():
+        st = [s for s in h if s["t"] is not None]
+        offs.append(np.interp(grid_t, [s["mono"] for s in st], [s["t"] - s["mono"] for s in st]))
+    offs = np.array(offs)
+    skew = offs.max(axis=0) - offs.min(axis=0)
+    apply_at = pattern["apply_at"]
+    put_to_apply = apply_at - float(np.median(offs)) - t_put
+    first_new, last_old = [], []
+    for h in hist.values():
+        first_new.append(min(s["t"] for s in h if s["version"] == v0 + 1 and s["t"] is not None))
+        last_old.append(max(s["t"] for s in h if s["version"] == v0 and s["t"] is not None))
+    elapsed = w1 - w0
+    ticks = sum(h[-1]["counters"]["ticks"] - h[0]["counters"]["ticks"] for h in hist.values())
+    received = sum(len(h) for h in hist.values())
+    n_links = sum(len(h[-1]["material"]) for h in hist.values())
+    return {
+        "grid": grid, "tiles": len(hist), "rate": rate, "agents_per_process": agents_per_process,
+        "processes": len(pids), "seconds": elapsed,
+        "machine_cpu": (m1[0] - m0[0]) / max(1, m1[1] - m0[1]),
+        "cpu_per_process": float(np.mean([100 * (cpu1[p] - cpu0[p]) / elapsed for p in pids])),
+        "lateness_p50_ms": 1e3 * float(np.percentile(late, 50)),
+        "lateness_p99_ms": 1e3 * float(np.percentile(late, 99)),
+        "skew_p50_ms": 1e3 * float(np.percentile(skew, 50)),
+        "skew_p99_ms": 1e3 * float(np.percentile(skew, 99)),
+        "put_to_apply_ms": 1e3 * put_to_apply,
+        "apply_spread_ms": 1e3 * (max(first_new) - min(first_new)),
+        "first_tick_after_apply_ms": 1e3 * (max(first_new) - apply_at),
+        "all_switched_at_apply": bool(max(last_old) < apply_at <= min(first_new)),
+        "ticks_per_s": ticks / elapsed,
+        "states_received_per_s": received / elapsed,
+        "messages_sent_per_s": ticks / elapsed * (1 + n_links / max(1, len(hist))),
+        "rss_mb_total": float(sum(rss.values())),
+        "exit_codes": sorted({c for c in codes.values() if c is not None}),
+        "load": os.getloadavg()[0],
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--grid", default="2x5")
     ap.add_argument("--rate", type=float, default=100.0)
     ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--agents-per-process", type=int, default=1)
     args = ap.parse_args()
-    initial = json.dumps({"preset": "A", "phi_max": 0.08})
-    procs = ArrayProcesses(SpawnConfig(grid=args.grid, pattern=initial, rate=args.rate))
-    procs.start()
-    try:
-        with Monitor(procs.endpoint, history=100_000) as mon:
-            n = len(procs.tiles)
-            assert mon.wait_for(lambda m: len(m.latest) == n and all(
-                s["mode"] == "active" for s in m.latest.values()), 60), {
-                t: (s["mode"], s["reason"]) for t, s in mon.snapshot().items()}
-            time.sleep(2.0)
-            pids = {tid: p.pid for tid, p in procs.agents.items()}
-            cpu0 = {tid: cpu_seconds(pid) for tid, pid in pids.items()}
-            w0 = time.monotonic()
-            with mon.lock:
-                for h in mon.history.values():
-                    h.clear()
-            time.sleep(args.duration / 2)
-            v0 = max(s["version"] for s in mon.snapshot().values())
-            t_put = time.monotonic()
-            mon.put(mon.keys.pattern_set, json.dumps({"f_s": 0.5}).encode())
-            assert mon.wait_for(lambda m: all(s["version"] > v0 for s in m.latest.values()), 10)
-            time.sleep(args.duration / 2)
-            w1 = time.monotonic()
-            cpu1 = {tid: cpu_seconds(pid) for tid, pid in pids.items()}
-            rss = {tid: rss_mb(pid) for tid, pid in pids.items()}
-            with mon.lock:
-                hist = {tid: [s for _, s in h] for tid, h in mon.history.items()}
-                pattern = mon.patterns[-1]
-    finally:
-        codes = procs.stop()
-
-    late = np.array([s["lateness"] for h in hist.values() for s in h if s["t"] is not None])
-    # phase offset of each tile over time (array time − shared monotonic clock)
-    grid = np.arange(w0 + 0.5, w1 - 0.5, 0.02)
-    offs = []
-    for h in hist.values():
-        st = [s for s in h if s["t"] is not None]
-        mono = np.array([s["mono"] for s in st])
-        off = np.array([s["t"] - s["mono"] for s in st])
-        offs.append(np.interp(grid, mono, off))
-    offs = np.array(offs)
-    skew = offs.max(axis=0) - offs.min(axis=0)
-    apply_at = pattern["apply_at"]
-    mean_off = float(np.median(offs))
-    put_to_apply = apply_at - mean_off - t_put
-    switch = []
-    for h in hist.values():
-        new = [s["t"] for s in h if s["version"] == pattern["version"] and s["t"] is not None]
-        old = [s["t"] for s in h if s["version"] == v0 and s["t"] is not None]
-        switch.append((min(new) - apply_at, max(old) - apply_at))
-    sw = np.array(switch)
-    elapsed = w1 - w0
-    cpu = {tid: 100 * (cpu1[tid] - cpu0[tid]) / elapsed for tid in cpu0}
-    print(f"settings: grid {args.grid} ({len(hist)} tile processes), {args.rate:g} Hz ticks, "
-          f"{elapsed:.1f} s measured, {os.cpu_count()} cores, load avg {os.getloadavg()[0]:.2f}")
-    print(f"tick lateness      p50 {1e3 * np.percentile(late, 50):6.2f} ms   "
-          f"p99 {1e3 * np.percentile(late, 99):6.2f} ms   ({late.size} ticks)")
-    print(f"phase skew         p50 {1e3 * np.percentile(skew, 50):6.3f} ms   "
-          f"p99 {1e3 * np.percentile(skew, 99):6.3f} ms   max {1e3 * skew.max():.3f} ms")
-    print(f"pattern change     put → apply_at {1e3 * put_to_apply:6.1f} ms; first new tick "
-          f"after apply_at {1e3 * sw[:, 0].min():.2f}..{1e3 * sw[:, 0].max():.2f} ms; "
-          f"last old tick before it {1e3 * sw[:, 1].max():.2f} ms (< 0 on every tile: "
-          f"{bool((sw[:, 1] < 0).all())})")
-    c = np.array(list(cpu.values()))
-    print(f"CPU per agent      mean {c.mean():5.2f} %   max {c.max():5.2f} % of one core; "
-          f"RSS mean {np.mean(list(rss.values())):.1f} MB")
-    print(f"exit codes         {sorted(set(codes.values()))}")
+    r = measure(args.grid, args.rate, args.duration, args.agents_per_process)
+    print(f"settings: grid {r['grid']} ({r['tiles']} tiles in {r['processes']} processes), "
+          f"{r['rate']:g} Hz ticks, {r['seconds']:.1f} s measured, {os.cpu_count()} cores, "
+          f"load avg {r['load']:.2f}")
+    print(f"tick lateness      p50 {r['lateness_p50_ms']:6.2f} ms   p99 "
+          f"{r['lateness_p99_ms']:6.2f} ms   ({r['ticks_per_s']:.0f} ticks/s)")
+    print(f"phase skew         p50 {r['skew_p50_ms']:6.3f} ms   p99 {r['skew_p99_ms']:6.3f} ms")
+    print(f"pattern change     put → apply_at {r['put_to_apply_ms']:6.1f} ms; every tile switched "
+          f"at apply_at: {r['all_switched_at_apply']}; spread of first new ticks "
+          f"{r['apply_spread_ms']:.2f} ms")
+    print(f"CPU                {r['cpu_per_process']:5.2f} % of one core per process; machine "
+          f"{100 * r['machine_cpu']:.0f} % busy; RSS {r['rss_mb_total']:.0f} MB in all")
+    print(f"messages           {r['messages_sent_per_s']:.0f}/s sent by tiles; monitor received "
+          f"{r['states_received_per_s']:.0f} states/s")
+    print(f"exit codes         {r['exit_codes']}")
 
 
 if __name__ == "__main__":

@@ -33,14 +33,18 @@ def test_one_way_estimate_picks_the_least_delayed_message() -> None:
     assert sync.offset == pytest.approx(100.0 - 0.0005, abs=1e-3)
 
 
-def test_exchange_estimate_has_half_rtt_error_bound() -> None:
+def test_exchanges_bound_the_offset_and_tighten_a_delayed_one_way_estimate() -> None:
     sync = ClockSync()
-    m = feed(sync, 50.0, 0.0, 10, delay=lambda: 0.004)  # one-way: biased by 4 ms
-    for rtt in (0.010, 0.002, 0.006):
+    m = feed(sync, 50.0, 0.0, 10, delay=lambda: 0.004)  # one-way: all 4 ms late
+    assert sync.estimate() == pytest.approx(50.0 - 0.004)
+    assert sync.uncertainty() == float("inf")
+    for rtt in (0.010, 0.002, 0.006):  # symmetric round trips
         sync.observe_exchange(m, m + rtt / 2 + 50.0, m + rtt)
         m += 0.1
-    assert sync.estimate() == pytest.approx(50.0, abs=1e-9)
-    assert sync.uncertainty() == pytest.approx(0.001)
+    low, up = sync.bounds()
+    assert low <= 50.0 <= up
+    assert sync.estimate() == pytest.approx(50.0 - 0.001, abs=1e-9)  # best exchange's bound
+    assert sync.uncertainty() == pytest.approx(0.002)
 
 
 def test_small_corrections_are_slewed_never_stepped() -> None:

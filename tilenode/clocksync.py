@@ -94,20 +94,33 @@ class ClockSync:
             self._exchanges.clear()  # our clock went backwards: start again
         self._exchanges.append((rtt, array_time - 0.5 * (sent + received), received))
 
-    def _best_exchange(self) -> tuple[float, float, float] | None:
+    def _recent_exchanges(self) -> list[tuple[float, float, float]]:
         if not self._exchanges:
-            return None
+            return []
         newest = self._exchanges[-1][2]
-        recent = [e for e in self._exchanges if newest - e[2] < 10.0]
-        return min(recent, key=lambda e: e[0])
+        return [e for e in self._exchanges if newest - e[2] < 4.0]
+
+    def bounds(self) -> tuple[float | None, float | None]:
+        """(lower, upper) bounds (s) on the true offset from every recent message.
+
+        A one-way message sent at array time t and received at m proves
+        offset ≥ t − m; an exchange (sent s, answered t, received m) proves
+        t − m ≤ offset ≤ t − s.
+        """
+        lows = [r for _, r in self._samples]
+        ups = []
+        for rtt, est, _ in self._recent_exchanges():
+            lows.append(est - 0.5 * rtt)
+            ups.append(est + 0.5 * rtt)
+        return (max(lows) if lows else None), (min(ups) if ups else None)
 
     def estimate(self) -> float | None:
-        """Current estimate (s): the shortest-round-trip exchange if any, else the max of
-        t − m over the one-way window."""
-        best = self._best_exchange()
-        if best is not None:
-            return best[1]
-        return max((r for _, r in self._samples), default=None)
+        """Current estimate (s): the tightest lower bound (messages are never early, and the
+        least-delayed one is nearly undelayed), kept below the exchanges' upper bound."""
+        low, up = self.bounds()
+        if low is None:
+            return up
+        return low if up is None else min(low, up)
 
     def advance(self, now: float) -> float | None:
         """Slew the applied offset towards the estimate up to ``now``; returns the offset."""
@@ -124,15 +137,11 @@ class ClockSync:
         return self.offset
 
     def uncertainty(self) -> float:
-        """Error bound (s): half the best round trip, or (one-way only) the spread between
-        the best and the median sample in the window."""
-        best = self._best_exchange()
-        if best is not None:
-            return 0.5 * best[0]
-        vals = sorted(r for _, r in self._samples)
-        if len(vals) < 2:
+        """Width (s) of the interval the offset is known to lie in (inf without exchanges)."""
+        low, up = self.bounds()
+        if low is None or up is None:
             return float("inf")
-        return vals[-1] - vals[len(vals) // 2]
+        return max(0.0, up - low)
 
     def stale(self, now: float) -> bool:
         """True when no clock message arrived within ``timeout`` s."""
