@@ -52,7 +52,7 @@ def test_put_f_s_applies_on_every_tile_at_apply_at_in_phase(array) -> None:
     v0 = max(s["version"] for s in mon.snapshot().values())
     mon.put(mon.keys.pattern_set, json.dumps({"f_s": 0.5}).encode())
     assert _wait_version(mon, v0 + 1), mon.errors
-    assert mon.wait_for(lambda m: all(s["t"] > m.patterns[-1]["apply_at"] + 1.5
+    assert mon.wait_for(lambda m: all(s["t"] > m.patterns[-1]["apply_at"] + 3.0
                                       for s in m.latest.values()), 10)
     version, apply_at, pattern = _pattern(mon.patterns[-1])
     assert version == v0 + 1 and pattern.f_s == 0.5
@@ -70,7 +70,8 @@ def test_put_f_s_applies_on_every_tile_at_apply_at_in_phase(array) -> None:
         k = phase_index(tuple(states[-1]["index"]), pattern.delta)
         settled = [s for s in states if s["version"] == version and s["t"] > apply_at + 1.1
                    and s["mode"] == "active"]
-        assert len(settled) > 20, tid
+        later = [s for s in states if s["t"] > apply_at + 1.1]
+        assert len(settled) > 20, (tid, len(later), {(s["mode"], s["reason"]) for s in later})
         cmd = np.array([s["cmd"] for s in settled])
         expect = pattern.pose(np.array([s["t"] for s in settled]), k)
         err = np.abs(cmd - expect).max(axis=-1)

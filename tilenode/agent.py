@@ -124,7 +124,7 @@ class Agent:
         leaves it open; otherwise it opens and closes its own.
         """
         loop = asyncio.get_running_loop()
-        inbox = Inbox(loop, clock=self.clock)
+        inbox = Inbox(loop, clock=self.clock, wake=False)  # drained once per tick
         self._inbox = inbox
         await self.backend.open()
         own = session is None
@@ -197,12 +197,9 @@ class Agent:
             self._deadline = deadline
             wait = deadline - self.clock()
             if wait > 0:
-                try:
-                    async with asyncio.timeout(wait):
-                        await stop.wait()
+                await asyncio.sleep(wait)  # stop is seen within one tick
+                if stop.is_set():
                     break
-                except TimeoutError:
-                    pass
             now = self.clock()
             self.lateness = now - deadline
             if now >= self._next_sync:

@@ -32,16 +32,20 @@ class Inbox:
     """A bounded queue of :class:`Message` fed from Zenoh callbacks.
 
     ``maxlen`` bounds memory: when full, the oldest message is dropped and
-    :attr:`dropped` counts it.
+    :attr:`dropped` counts it. With ``wake=False`` samples are only collected
+    for :meth:`drain` (a consumer that polls every tick), without waking the loop.
     """
 
     def __init__(self, loop: asyncio.AbstractEventLoop, maxlen: int = 4096,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, wake: bool = True) -> None:
         self._loop = loop
         self._clock = clock
+        self._wake = wake
         self._queue: collections.deque[Message] = collections.deque()
         self._maxlen = maxlen
         self._event = asyncio.Event()
+        self._raw: collections.deque[tuple[str, bytes, str, Any, float]] = collections.deque(
+            maxlen=maxlen)
         self.dropped = 0
 
     def callback(self, sample: Any) -> None:
@@ -51,7 +55,12 @@ class Inbox:
             # stamped here, on arrival, not when the loop gets round to it
             msg = (str(sample.key_expr), sample.payload.to_bytes(), kind, sample.timestamp,
                    self._clock())
-            self._loop.call_soon_threadsafe(self._put, msg)
+            if self._wake:
+                self._loop.call_soon_threadsafe(self._put, msg)
+            else:
+                # a consumer that drains once per tick needs no wake-up: deque.append is
+                # atomic, and waking the loop for every sample costs more than the work
+                self._raw.append(msg)
         except RuntimeError:  # loop closed: the process is shutting down
             pass
 
@@ -67,6 +76,9 @@ class Inbox:
         out = list(self._queue)
         self._queue.clear()
         self._event.clear()
+        while self._raw:
+            m = self._raw.popleft()
+            out.append(Message(m[0], m[1], m[4], m[2], m[3]))
         return out
 
     async def get(self, timeout: float) -> Message | None:
