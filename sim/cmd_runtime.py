@@ -83,7 +83,10 @@ def _config(args: argparse.Namespace):
     return SpawnConfig(grid=args.grid, pattern=args.pattern, spacing=args.spacing,
                        material=args.material, rate=args.rate, port=args.port,
                        prefix=args.prefix, arm=not args.no_arm,
-                       tile_args=("--neighbour-timeout", str(args.heartbeat_timeout)),
+                       # simulated tiles on a shared desktop: stalls are the desktop's, not a
+                       # frozen tile's (real tiles keep 0.12 s and 5 overruns)
+                       tile_args=("--neighbour-timeout", str(args.heartbeat_timeout),
+                                  "--overrun-limit", "50"),
                        agents_per_process=args.agents_per_process)
 
 

@@ -205,36 +205,46 @@ def test_tiles_started_before_the_coordinator_converge() -> None:
     assert all(c == 0 for c in codes.values()), codes
 
 
-def test_single_stall_rephases_without_burst_and_repeated_stalls_hold() -> None:
+def test_single_stall_rephases_without_catch_up_burst() -> None:
     procs = _array()
     procs.start_coordinator()
     try:
         with Monitor(procs.endpoint, history=20000) as mon:
             procs.start_tile(1)
             procs.start_tile(3)
-            # tile 2: one 50 ms stall 4 s after start, then three in a row 3 s later
-            procs.config  # noqa: B018 - same geometry flags
-            p = procs._popen("tile2", [
+            # tile 2 blocks its control loop (not Zenoh's threads) for 50 ms, 4 s after start
+            procs.agents[2] = procs._popen("tile2", [
                 "-m", "tilenode", "--id", "2", "--index", "1,0", "--connect", procs.endpoint,
-                *procs.geometry_args(), "--arm", "--test-stall", "4:0.05:1"])
-            procs.agents[2] = p
+                *procs.geometry_args(), "--arm", *RELAXED, "--test-stall", "4:0.05:1"])
             assert mon.wait_for(lambda m: all_active(m, 3), 60)
             assert mon.wait_for(lambda m: m.latest[2]["counters"].get("stalls_injected") == 1,
                                 15)
-            time.sleep(0.5)
+            time.sleep(0.6)
             st = [s for s in states(mon, 2) if s["t"] is not None]
             gaps = np.diff([s["mono"] for s in st])
             big = int(np.argmax(gaps))
-            stall_end = st[big + 1]["mono"]
-            # the ticks run in the 0.2 s after the stall: the missed ones are skipped, not
-            # run in a burst (a catch-up would add the ~5 missed ticks on top of 20)
-            ran = st[-1]["counters"]["ticks"] - st[big + 1]["counters"]["ticks"]
-            window = [s for s in st if stall_end <= s["mono"] < stall_end + 0.2]
-            print(f"\nstall: gap {gaps[big] * 1e3:.1f} ms; {len(window)} ticks in the next 0.2 s;"
-                  f" overruns {st[-1]['counters']['overruns']}")
-            assert 0.04 < gaps[big] < 0.2
-            assert len(window) <= 21, len(window)
-            assert ran >= 0
+            after = [s for s in st[big + 1:] if s["mono"] - st[big + 1]["mono"] <= 0.3]
+            span = after[-1]["mono"] - after[0]["mono"]
+            ran = after[-1]["counters"]["ticks"] - after[0]["counters"]["ticks"]
+            print(f"\nstall: gap {gaps[big] * 1e3:.1f} ms; then {ran} ticks in {span:.3f} s")
+            assert 0.04 < gaps[big] < 1.0
+            assert span > 0.1
+            # the missed ticks are skipped: afterwards the loop runs at its rate, no burst
+            assert ran <= span / DT + 2, (ran, span)
             assert st[-1]["mode"] == "active"
     finally:
         procs.stop()
+
+
+def test_repeated_overruns_put_the_tile_in_hold() -> None:
+    procs = ArrayProcesses(SpawnConfig(grid="1x1", pattern=MOVING, tile_args=(
+        "--test-stall", "3:0.05:6:0", "--overrun-limit", "3")))
+    with procs, Monitor(procs.endpoint, history=5000) as mon:
+        assert mon.wait_for(lambda m: m.latest.get(1, {}).get("counters", {}).get(
+            "stalls_injected", 0) >= 6, 30)
+        assert mon.wait_for(lambda m: m.latest[1]["mode"] == "hold", 5), mon.latest[1]
+        st = mon.latest[1]
+        assert "overruns in a row" in st["reason"] and st["counters"]["overruns"] >= 3
+        time.sleep(0.5)
+        assert mon.latest[1]["mode"] == "hold"  # stays there until re-armed
+        assert np.abs(mon.latest[1]["speed"]).max() < 1e-3

@@ -18,6 +18,7 @@ class Deadlines:
         self.period = period
         self._deadline = start
         self.skipped = 0
+        self.last_skipped = 0
 
     def next_deadline(self, now: float, offset: float | None) -> float:
         """The next deadline (local monotonic s) after the previous one."""
@@ -27,10 +28,12 @@ class Deadlines:
             cand = round((cand + offset) / p) * p - offset
             if cand <= self._deadline + 0.5 * p:
                 cand += p
+        self.last_skipped = 0
         if cand < now - 0.5 * p:
             base = offset or 0.0
             nxt = math.ceil((now + base) / p) * p - base
-            self.skipped += max(0, round((nxt - cand) / p))
+            self.last_skipped = max(1, round((nxt - cand) / p))
+            self.skipped += self.last_skipped
             cand = nxt
         self._deadline = cand
         return cand
@@ -40,5 +43,6 @@ class Deadlines:
         return now - self._deadline
 
     def missed(self, now: float) -> bool:
-        """True when ``now`` is a whole period or more past the current deadline."""
-        return self.late(now) >= self.period
+        """True when the last tick overran: deadlines had to be skipped to get here, or
+        ``now`` is a whole period or more past the current deadline."""
+        return self.last_skipped > 0 or self.late(now) >= self.period
