@@ -38,7 +38,7 @@ def _run(args: argparse.Namespace) -> int:
     if not 0.005 <= args.lead <= 5.0:
         raise CliError(f"--lead={args.lead} is not allowed: 0.005..5 s")
     opts = options_from_args(args)
-    if opts.mode == "router" and not opts.listen:
+    if opts.mode == "router" and not opts.listen and not opts.config_file:
         import dataclasses
 
         opts = dataclasses.replace(opts, listen=("tcp/127.0.0.1:7447",))

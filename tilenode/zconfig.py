@@ -65,7 +65,8 @@ def add_zenoh_args(parser: argparse.ArgumentParser, default_mode: str = "client"
 def options_from_args(args: argparse.Namespace) -> ZenohOptions:
     """Build :class:`ZenohOptions` from parsed ``add_zenoh_args`` flags."""
     connect = args.connect if args.connect is not None else (
-        [args._default_connect] if args._default_connect and not args.listen else []
+        [args._default_connect]
+        if args._default_connect and not args.listen and not args.zenoh_config else []
     )
     if not all(isinstance(p, str) and p for p in [args.prefix]) or "*" in args.prefix:
         raise ParamError("prefix", args.prefix, "a key prefix without wildcards")
