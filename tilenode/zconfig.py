@@ -15,6 +15,14 @@ from tilenode.errors import ParamError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
+#: Set on router sessions opened without a config file. A reliable (BLOCK) message routed
+#: towards a host that vanished otherwise stalls the router for 5 s (Zenoh's default
+#: ``wait_before_close``), and every tile behind it loses the clock; measured in
+#: tests/test_netns_hosts.py. With 100 ms the dead link is closed and the others carry on.
+ROUTER_DEFAULTS: dict[str, object] = {
+    "transport/link/tx/queue/congestion_control/block/wait_before_close": 100_000,  # µs
+}
+
 
 @dataclass(frozen=True)
 class ZenohOptions:
@@ -41,6 +49,9 @@ class ZenohOptions:
             conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         if not self.config_file:
             conf.insert_json5("scouting/multicast/enabled", "false")
+            if self.mode == "router":
+                for key, value in ROUTER_DEFAULTS.items():
+                    conf.insert_json5(key, json.dumps(value))
         if self.lease_ms:
             conf.insert_json5("transport/link/tx/lease", str(int(self.lease_ms)))
         for key, value in self.extra.items():

@@ -14,6 +14,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 PORT, TLS_PORT, PEER_PORT = 7447, 7448, 7449
 USERS = "credentials/dms-users.txt"  # lines "user:password"; not committed
+LEASE_MS, WAIT_BEFORE_CLOSE_US = 3000, 100_000
 TLS_ROUTER = {"root_ca_certificate": "certs/ca.pem", "listen_certificate": "certs/router.pem",
               "listen_private_key": "certs/router-key.pem"}
 TLS_CLIENT = {"root_ca_certificate": "certs/ca.pem"}
@@ -25,6 +26,13 @@ def base(mode: str, listen: list[str], connect: list[str]) -> dict:
         conf["listen"] = {"endpoints": listen}
     if connect:
         conf["connect"] = {"endpoints": connect}
+    if mode in ("router", "peer"):
+        # A reliable (BLOCK) message towards a host that vanished would stall this session's
+        # routing for wait_before_close (default 5 s), and with it the whole array; close that
+        # link after 100 ms instead (the host's tiles are then lost, the others carry on), and
+        # notice a silent link after a 3 s lease instead of 10 s.
+        conf["transport"] = {"link": {"tx": {"lease": LEASE_MS, "queue": {"congestion_control": {
+            "block": {"wait_before_close": WAIT_BEFORE_CLOSE_US}}}}}}
     if mode == "peer":  # learn the other peers' listeners from the router and connect to them
         conf["scouting"]["gossip"] = {"enabled": True, "autoconnect": {"peer": ["router", "peer"]}}
     return conf
@@ -37,14 +45,15 @@ def variant(conf: dict, kind: str, user: str, server: bool) -> dict:
         auth = {"user": user, "password": f"change-me-{user}"}
         if server:
             auth["dictionary_file"] = USERS
-        conf["transport"] = {"auth": {"usrpwd": auth}}
+        conf.setdefault("transport", {})["auth"] = {"usrpwd": auth}
     elif kind == "tls":
         for section in ("listen", "connect"):
             eps = conf.get(section, {}).get("endpoints", [])
             conf.get(section, {})["endpoints"] = [
                 e if e.startswith("tcp/127.0.0.1") else
                 e.replace("tcp/", "tls/").replace(f":{PORT}", f":{TLS_PORT}") for e in eps]
-        conf["transport"] = {"link": {"tls": dict(TLS_ROUTER if server else TLS_CLIENT)}}
+        conf.setdefault("transport", {}).setdefault("link", {})["tls"] = dict(
+            TLS_ROUTER if server else TLS_CLIENT)
     return conf
 
 
