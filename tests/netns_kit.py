@@ -6,6 +6,7 @@ own namespaces; nothing is configured in the root namespace. Needs root and ``ip
 from __future__ import annotations
 
 import collections
+import contextlib
 import json
 import os
 import secrets
@@ -80,10 +81,8 @@ class Hosts:
     def kill_all(self, sig: int = 9) -> None:
         for ns in self.ns.values():
             for pid in self.pids(ns):
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.kill(pid, sig)
-                except ProcessLookupError:
-                    pass
 
     def close(self) -> None:
         """Kill every process in the namespaces, then delete them (their veths go too)."""

@@ -7,8 +7,9 @@ non-negative. Two estimates of the skew between tiles:
 
 * ``raw``: interpolate each tile's ``t`` over ``rx`` and take, at the same receive instants,
   the spread (max − min over tiles). This is the skew plus the spread of delivery delays.
-* ``filtered``: in each window (``window`` s long, sliding by a tenth of it), take per tile the largest ``t − rx`` (the least-delayed
-  sample, as the agents' own clock estimate does) and the spread of those across tiles. This
+* ``filtered``: in each window (``window`` s long, sliding by a tenth of it), take per tile
+  the largest ``t − rx`` (the least-delayed sample, as the agents' own clock estimate does)
+  and the spread of those across tiles. This
   removes most of the delivery jitter and leaves the skew plus the difference of the minimum
   delays (a few hundred µs here).
 """

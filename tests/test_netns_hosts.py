@@ -51,7 +51,7 @@ class Array:
         for tid, h in PLACE.items():
             skewed = SKEW.get(tid)
             self._start(h, f"tile{tid}", [
-                "-m", "tilenode", "--id", str(tid), "--index", "%d,%d" % INDEX[tid],
+                "-m", "tilenode", "--id", str(tid), "--index", "{},{}".format(*INDEX[tid]),
                 "--backend", "sim", "--connect", LOCAL, "--rate", str(RATE), *GEOM, "--arm",
                 "--neighbour-timeout", "0.5",
                 *(["--test-clock-offset", skewed[0], "--test-clock-drift", skewed[1]]
@@ -208,7 +208,7 @@ def test_link_down_holds_the_tiles_behind_it_and_all_converge_after_rearm(
     for tid in PLACE:
         if tid in (1, 2):
             print(f"\ntile {tid} seen on c since the link went down:",
-                  _transitions(mon, tid, t_down), f"\non a:", _transitions(mon_a, tid, t_down))
+                  _transitions(mon, tid, t_down), "\non a:", _transitions(mon_a, tid, t_down))
         n, err = in_phase(mon, tid, t_arm_array + 3.0)
         assert n > 0.8 * RATE * 0.8 and err < 1e-6, (tid, n, err)
     print(f"\nlink of host a down {t_up - t_down:.1f} s: hold after {hold} s (1, 2: "
