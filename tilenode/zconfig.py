@@ -18,9 +18,12 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 #: Set on router sessions opened without a config file. A reliable (BLOCK) message routed
 #: towards a host that vanished otherwise stalls the router for 5 s (Zenoh's default
 #: ``wait_before_close``), and every tile behind it loses the clock; measured in
-#: tests/test_netns_hosts.py. With 100 ms the dead link is closed and the others carry on.
+#: tests/test_netns_hosts.py. With 100 ms the dead link is closed and the others carry on;
+#: a 3 s lease (default 10 s) makes the far side of a silent link give up and reconnect
+#: soon after it returns, instead of a second outage when its stale link is found dead.
 ROUTER_DEFAULTS: dict[str, object] = {
     "transport/link/tx/queue/congestion_control/block/wait_before_close": 100_000,  # µs
+    "transport/link/tx/lease": 3000,  # ms
 }
 
 
