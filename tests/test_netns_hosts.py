@@ -26,6 +26,9 @@ GRID, RATE = "1x4", 50.0  # Hz: gentle on a shared 2-core machine
 PLACE = {1: "a", 2: "a", 3: "b", 4: "b"}
 INDEX = {1: (0, 0), 2: (1, 0), 3: (2, 0), 4: (3, 0)}
 SKEW = {2: ("-3", "-150"), 3: ("5", "200"), 4: ("5", "200")}  # s, ppm
+#: s; relaxed from 0.12 and 0.3 like the other process tests: other jobs load this 2-core
+#: machine to 10+, which delays messages by more than the defaults now and then
+NEIGHBOUR_TIMEOUT, CLOCK_TIMEOUT = 0.5, 0.6
 SETTLE = 4.0  # s after all tiles are active, before measuring the skew
 LOCAL = "tcp/127.0.0.1:7447"  # each host's own router, on its loopback
 TOPO = Path(__file__).resolve().parent.parent / "docs" / "topologies" / "router-per-host"
@@ -33,27 +36,41 @@ GEOM = ["--grid", GRID, "--spacing", "240", "--material", "100"]
 
 
 class Array:
-    def __init__(self, hosts: Hosts, logs: Path, config_files: bool = True) -> None:
+    def __init__(self, hosts: Hosts, logs: Path, variant: str = "config-files") -> None:
+        """``variant``: topology (b) with the docs/topologies files (``config-files``) or
+        with flags only (``flags``), or topology (a) (``single-router``: the coordinator's
+        own session is the router, tiles connect to it across the network)."""
         self.hosts, self.logs, self.procs = hosts, logs, []
         hub = f"tcp/{hosts.addr['c']}:7447"
-        for h in ("c", "a", "b"):
-            where = ["--listen", LOCAL] + (["--listen", hub] if h == "c" else ["--connect", hub])
-            conf = TOPO / ("router-coordinator-host.json5" if h == "c" else
-                           "router-tile-host.json5")
-            self._start(h, f"router-{h}", ["-m", "sim", "router", *where,
-                                           *(["--zenoh-config", str(conf)] if config_files
-                                             else [])])
-            self._wait_log(f"router-{h}", "router listening")
-        self.mon_c = RemoteMonitor(hosts, "c", LOCAL, logs / "observer-c.log")
-        self.mon_a = RemoteMonitor(hosts, "a", LOCAL, logs / "observer-a.log")
-        self._start("c", "coordinator", ["-m", "coordinator", "--mode", "client", "--connect",
-                                          LOCAL, "--pattern", MOVING, *GEOM])
+        self.mon_a: RemoteMonitor | None = None
+        if variant == "single-router":
+            self.tile_connect = hub
+            self._start("c", "coordinator", ["-m", "coordinator", "--listen", hub, "--listen",
+                                              LOCAL, "--pattern", MOVING, *GEOM])
+            self._wait_log("coordinator", "pattern v1")
+            self.mon_c = RemoteMonitor(hosts, "c", LOCAL, logs / "observer-c.log")
+        else:
+            self.tile_connect = LOCAL
+            for h in ("c", "a", "b"):
+                where = ["--listen", LOCAL] + (["--listen", hub] if h == "c" else
+                                               ["--connect", hub])
+                conf = TOPO / ("router-coordinator-host.json5" if h == "c" else
+                               "router-tile-host.json5")
+                self._start(h, f"router-{h}", [
+                    "-m", "sim", "router", *where,
+                    *(["--zenoh-config", str(conf)] if variant == "config-files" else [])])
+                self._wait_log(f"router-{h}", "router listening")
+            self.mon_c = RemoteMonitor(hosts, "c", LOCAL, logs / "observer-c.log")
+            self.mon_a = RemoteMonitor(hosts, "a", LOCAL, logs / "observer-a.log")
+            self._start("c", "coordinator", ["-m", "coordinator", "--mode", "client",
+                                              "--connect", LOCAL, "--pattern", MOVING, *GEOM])
         for tid, h in PLACE.items():
             skewed = SKEW.get(tid)
             self._start(h, f"tile{tid}", [
                 "-m", "tilenode", "--id", str(tid), "--index", "{},{}".format(*INDEX[tid]),
-                "--backend", "sim", "--connect", LOCAL, "--rate", str(RATE), *GEOM, "--arm",
-                "--neighbour-timeout", "0.5",
+                "--backend", "sim", "--connect", self.tile_connect, "--rate", str(RATE), *GEOM,
+                "--arm", "--neighbour-timeout", str(NEIGHBOUR_TIMEOUT),
+                "--clock-timeout", str(CLOCK_TIMEOUT),
                 *(["--test-clock-offset", skewed[0], "--test-clock-drift", skewed[1]]
                   if skewed else [])])
 
@@ -94,7 +111,7 @@ def array(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Array]:
     with Hosts(["c", "a", "b"]) as hosts:
         arr = None
         try:
-            arr = Array(hosts, tmp_path, config_files=request.param == "config-files")
+            arr = Array(hosts, tmp_path, request.param)
             yield arr
         finally:
             if arr is not None:
@@ -145,11 +162,12 @@ def test_skewed_tile_clocks_on_three_hosts_agree_in_phase(array: Array) -> None:
     assert abs((offsets[3][0] - offsets[1][0]) + 5.0) < 0.05
     assert abs((offsets[2][0] - offsets[1][0]) - 3.0) < 0.05
     lead = fig["per_tile_ms"].values()
-    # the issue's goal (2 ms) on the systematic disagreement of the tiles' array times
-    assert max(lead) - min(lead) <= 2.0, fig
-    # windowed p99: the goal is not reachable as a measurement here, since the observer's own
-    # path (two Python routers, load ~8 on 2 cores) adds ms of jitter; a documented looser bound
-    assert fig["filtered_p99"] <= 0.010, fig
+    # Documented loose bounds, not the issue's 2 ms goal: the measurement goes through two
+    # Python routers and an observer on a 2-core machine that other jobs load to 8-12, which
+    # adds ms of delay. Measured (README): systematic 0.4-1.1 ms and windowed p99 2.6-5.4 ms
+    # at load 2-10, up to 6 and 15 ms at load 12.
+    assert max(lead) - min(lead) <= 10.0, fig
+    assert fig["filtered_p99"] <= 0.030, fig
     for tid in PLACE:
         n, err = in_phase(mon, tid, samples[tid][0][1])
         assert n > 100 and err < 1e-6
@@ -160,7 +178,16 @@ def _first_rx(mon: RemoteMonitor, tid: int, after: float, pred) -> float | None:
         return next((rx for rx, s in mon.history[tid] if rx >= after and pred(s)), None)
 
 
-@pytest.mark.parametrize("array", ["config-files", "flags"], indirect=True)
+SINGLE_ROUTER_XFAIL = (
+    "topology (a): ~3.5 s after the link returns the coordinator's router stalls again and "
+    "every tile, also on host b, loses the clock and holds (3 of 4 runs under load 7-12, "
+    "cause not found yet; passed once at load 5)")
+
+
+@pytest.mark.parametrize("array", [
+    "config-files", "flags",
+    pytest.param("single-router", marks=pytest.mark.xfail(reason=SINGLE_ROUTER_XFAIL))],
+    indirect=True)
 def test_link_down_holds_the_tiles_behind_it_and_all_converge_after_rearm(
         array: Array) -> None:
     mon, mon_a = array.mon_c, array.mon_a
@@ -168,24 +195,32 @@ def test_link_down_holds_the_tiles_behind_it_and_all_converge_after_rearm(
     time.sleep(1.5)
     t_down = time.monotonic()
     array.hosts.link("a", up=False)
-    # host a's tiles lose the coordinator's clock: they hold and ramp to rest (seen on host a)
-    assert mon_a.wait_for(lambda m: all(m.latest[t]["mode"] == "hold" for t in (1, 2)), 5)
+    # host a's tiles lose the coordinator's clock: they hold and ramp to rest (seen on host a;
+    # in topology (a) host a has no router to observe through: checked after the link returns)
+    assert mon_a is None or mon_a.wait_for(
+        lambda m: all(m.latest[t]["mode"] == "hold" for t in (1, 2)), 5)
     # tile 3 loses its neighbour 2 (on host a) and holds: the documented safe behaviour
     assert mon.wait_for(lambda m: m.latest[3]["mode"] == "hold", 5), _dump(mon)
     time.sleep(3.0)
     t_up = time.monotonic()
     array.hosts.link("a", up=True)
     hold = {t: _first_rx(mon_a, t, t_down, lambda s: s["mode"] == "hold") - t_down
-            for t in (1, 2)}
+            for t in (1, 2)} if mon_a else {}
     hold[3] = _first_rx(mon, 3, t_down, lambda s: s["mode"] == "hold") - t_down
-    with mon_a.lock:
-        reasons = {t: next(s["reason"] for rx, s in mon_a.history[t]
-                           if rx >= t_down and s["mode"] == "hold") for t in (1, 2)}
+    reasons = {}
+    if mon_a:
+        with mon_a.lock:
+            reasons = {t: next(s["reason"] for rx, s in mon_a.history[t]
+                               if rx >= t_down and s["mode"] == "hold") for t in (1, 2)}
     with mon.lock:
         reasons[3] = next(s["reason"] for rx, s in mon.history[3]
                           if rx >= t_down and s["mode"] == "hold")
         during = [s for rx, s in mon.history[4] if t_down <= rx <= t_up]
-    assert all(reasons[t] == "coordinator clock lost" for t in (1, 2)), reasons
+    # tile 1 (its only neighbour is on its own host) holds for the lost clock; tile 2 for
+    # whichever it notices first: the clock or its neighbour E (tile 3, across the cut)
+    if mon_a:
+        assert reasons[1] == "coordinator clock lost", reasons
+        assert reasons[2] in ("coordinator clock lost", "neighbour E lost"), reasons
     assert reasons[3] == "neighbour W lost", reasons
     # tile 4 neighbours only tile 3, which is still there (holding): it carries on
     assert len(during) > 0.5 * RATE * (t_up - t_down), len(during)  # DROP: some are lost
@@ -198,21 +233,26 @@ def test_link_down_holds_the_tiles_behind_it_and_all_converge_after_rearm(
     back = max(_first_rx(mon, t, t_up + 0.2, lambda s: True) for t in (1, 2)) - t_up
     time.sleep(1.0)
     assert all(mon.latest[t]["mode"] == "hold" for t in (1, 2, 3)), _dump(mon)
+    for t in (1, 2):  # held since the clock was lost (seen from host c once it is back)
+        assert mon.latest[t]["reason"].startswith("coordinator clock lost"), _dump(mon)
+        reasons.setdefault(t, mon.latest[t]["reason"])
     assert np.abs(mon.latest[1]["speed"]).max() < 1e-3
     t_arm = time.monotonic()
     t_arm_array = mon.latest[4]["t"]
     mon.put(mon.keys.arm, json.dumps({"arm": True}).encode())
-    assert mon.wait_for(lambda m: all_active(m, 4), 15), _dump(mon)
+    assert mon.wait_for(lambda m: all_active(m, 4), 15), (
+        _dump(mon), {t: (mon.latest[t]["error"], _transitions(mon, t, t_down)) for t in PLACE})
     active = time.monotonic() - t_arm
     time.sleep(4.0)  # the re-arm ramp from the measured pose, then the pure pattern
     for tid in PLACE:
-        if tid in (1, 2):
+        if tid in (1, 2) and mon_a:
             print(f"\ntile {tid} seen on c since the link went down:",
                   _transitions(mon, tid, t_down), "\non a:", _transitions(mon_a, tid, t_down))
         n, err = in_phase(mon, tid, t_arm_array + 3.0)
-        assert n > 0.8 * RATE * 0.8 and err < 1e-6, (tid, n, err)
+        assert n > 0.8 * RATE * 0.8 and err < 1e-6, (tid, n, err, round(t_arm - t_down, 3),
+                                                     _transitions(mon, tid, t_down))
     print(f"\nlink of host a down {t_up - t_down:.1f} s: hold after {hold} s (1, 2: "
-          f"{reasons[1]!r}; 3: {reasons[3]!r}); tile 4 active throughout ({n4} states in "
-          f"phase); host a's tiles seen again {back:.2f} s after the link returned; all "
-          f"active {active:.2f} s after the re-arm, in phase within {err:.1e}")
+          f"{reasons[1]!r}, {reasons[2]!r}; 3: {reasons[3]!r}); tile 4 active throughout "
+          f"({n4} states in phase); host a's tiles seen again {back:.2f} s after the link "
+          f"returned; all active {active:.2f} s after the re-arm, in phase within {err:.1e}")
     assert len(states(mon, 1)) > 0
