@@ -102,6 +102,10 @@ class Coordinator:
         if self.book.active is not None:
             query.reply(self.keys.pattern, self.pattern_message())
 
+    def _republish(self) -> None:
+        self._put_pattern()
+        self._put_roster()
+
     def _on_sync(self, query: Any) -> None:
         """Answer a timestamped exchange ``{"t1": ...}`` with ``{"t1": ..., "t": array time}``
         (on a Zenoh thread, at once)."""
@@ -121,10 +125,10 @@ class Coordinator:
         while not stop.is_set():
             self._seq += 1
             if self.clock() >= republish:
-                # reconnected or late tiles get the pattern without having to ask
+                # reconnected or late tiles get the pattern without having to ask; these
+                # puts are reliable (BLOCK) and may wait on a stalled link: not on this loop
                 republish += 1.0
-                self._put_pattern()
-                self._put_roster()
+                await asyncio.to_thread(self._republish)
             self._clock_pub.put(codec.encode({
                 "t": self.array_time(), "seq": self._seq, "rate": self.config.clock_hz,
                 "epoch": self.epoch, "version": self.book.active.version if self.book.active

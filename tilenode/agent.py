@@ -282,6 +282,8 @@ class Agent:
             return False, "waiting for a steady heartbeat from " + ",".join(sorted(unsteady))
         if self.controller.current is None:
             return False, "no pattern yet"
+        if not self.sync.settled(now):
+            return False, "clock estimate still settling"
         return True, ""
 
     def _check_health(self, now: float, leg: LegState) -> None:

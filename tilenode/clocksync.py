@@ -143,6 +143,10 @@ class ClockSync:
             return float("inf")
         return max(0.0, up - low)
 
+    def settled(self, now: float) -> bool:
+        """True once the first estimate has had its settling time (safe to start moving)."""
+        return self.offset is not None and now >= self._settle_until
+
     def stale(self, now: float) -> bool:
         """True when no clock message arrived within ``timeout`` s."""
         return self.last_message is None or now - self.last_message > self.config.timeout
