@@ -22,13 +22,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--id", type=int, required=True, help="tile id (unique in the array)")
     p.add_argument("--index", required=True, help="grid index I,J (i east, j north)")
     p.add_argument("--backend", default="sim", choices=("sim", "serial"))
+    add_agent_options(p)
+    add_serial_arguments(p)
+    add_array_args(p)
+    add_zenoh_args(p)
+    p.set_defaults(func=_run)
+    return p
+
+
+def add_agent_options(p: argparse.ArgumentParser) -> None:
+    """Control, timeout and test options shared by ``tilenode`` and ``tilenode group``."""
     p.add_argument("--rate", type=float, default=100.0, help="control tick rate in Hz")
     p.add_argument("--arm", action="store_true", help="arm by itself once ready")
     p.add_argument("--neighbour-timeout", type=float, default=0.12,
                    help="s without a heartbeat before a neighbour is declared lost")
     p.add_argument("--overrun-limit", type=int, default=5,
-                   help="consecutive control-loop overruns (a tick a whole period late) "
-                        "that put the tile in hold")
+                   help="consecutive control-loop overruns (a skipped deadline, or a tick a "
+                        "whole period late) that put the tile in hold")
     p.add_argument("--clock-timeout", type=float, default=0.3,
                    help="s without a clock message before the coordinator is declared lost")
     p.add_argument("--log-level", default="WARNING")
@@ -39,23 +49,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="add S seconds to this agent's monotonic clock")
     t.add_argument("--test-clock-drift", type=float, default=0.0, metavar="PPM",
                    help="make this agent's clock run fast by PPM parts per million")
-    add_serial_arguments(p)
-    add_array_args(p)
-    add_zenoh_args(p)
-    p.set_defaults(func=_run)
-    return p
 
 
-def make_config(args: argparse.Namespace):  # -> AgentConfig
+def make_config(args: argparse.Namespace, tile_id: int | None = None,
+                index: tuple[int, int] | None = None, array=None):  # -> AgentConfig
+    """AgentConfig from ``add_agent_options`` flags (id/index/array from args unless given)."""
     from tilenode.agent import AgentConfig
     from tilenode.arrayspec import parse_index
     from tilenode.clocksync import ClockConfig
     from tilenode.control import ControlConfig
 
+    tile_id = args.id if tile_id is None else tile_id
     if not 1.0 <= args.rate <= 1000.0:
         raise CliError(f"--rate={args.rate} is not allowed: 1 <= rate <= 1000 Hz")
-    if not 0 <= args.id < 2**31:
-        raise CliError(f"--id={args.id} is not allowed: 0 <= id < 2^31")
+    if not 0 <= tile_id < 2**31:
+        raise CliError(f"--id={tile_id} is not allowed: 0 <= id < 2^31")
     if not 1 <= args.overrun_limit <= 10_000:
         raise CliError(f"--overrun-limit={args.overrun_limit} is not allowed: 1..10000")
     for name in ("neighbour_timeout", "clock_timeout"):
@@ -63,8 +71,9 @@ def make_config(args: argparse.Namespace):  # -> AgentConfig
         if not 0.01 <= v <= 60:
             raise CliError(f"--{name.replace('_', '-')}={v} is not allowed: 0.01..60 s")
     return AgentConfig(
-        faults=_faults(args),
-        tile_id=args.id, index=parse_index(args.index), array=array_from_args(args),
+        faults=_faults(args), tile_id=tile_id,
+        index=parse_index(args.index) if index is None else index,
+        array=array_from_args(args) if array is None else array,
         zenoh=options_from_args(args), control=ControlConfig(rate_hz=args.rate),
         clock=ClockConfig(timeout=args.clock_timeout), auto_arm=args.arm,
         neighbour_timeout=args.neighbour_timeout, overrun_limit=args.overrun_limit,

@@ -15,6 +15,7 @@ import argparse
 import asyncio
 import sys
 
+from tilenode.agent_cli import add_agent_options
 from tilenode.cli_util import (
     CliError,
     add_array_args,
@@ -41,10 +42,7 @@ def parse_ids(text: str) -> list[int]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tilenode group", description=__doc__.splitlines()[0])
     p.add_argument("--tiles", required=True, help="tile ids of the --grid to run, e.g. 1-25")
-    p.add_argument("--rate", type=float, default=100.0, help="control tick rate in Hz")
-    p.add_argument("--arm", action="store_true", help="arm each tile once ready")
-    p.add_argument("--neighbour-timeout", type=float, default=0.12)
-    p.add_argument("--log-level", default="WARNING")
+    add_agent_options(p)
     add_array_args(p)
     add_zenoh_args(p)
     p.set_defaults(func=_run)
@@ -55,9 +53,9 @@ def _run(args: argparse.Namespace) -> int:
     import time
 
     from tilenode import kinematics
-    from tilenode.agent import Agent, AgentConfig
+    from tilenode.agent import Agent
+    from tilenode.agent_cli import make_config
     from tilenode.backends.sim import SimBackend
-    from tilenode.control import ControlConfig
     from tilenode.zsession import close_session, open_session
 
     setup_logging(args.log_level)
@@ -68,15 +66,10 @@ def _run(args: argparse.Namespace) -> int:
     unknown = [i for i in ids if i not in array.tiles]
     if unknown:
         raise CliError(f"--tiles: ids {unknown} are not in the array (1..{max(array.tiles)})")
-    if not 1.0 <= args.rate <= 1000.0:
-        raise CliError(f"--rate={args.rate} is not allowed: 1 <= rate <= 1000 Hz")
     opts = options_from_args(args)
-    control = ControlConfig(rate_hz=args.rate)
-    theta0, _ = kinematics.inverse(list(control.rest))
-    agents = [Agent(AgentConfig(tile_id=i, index=array.tiles[i], array=array, zenoh=opts,
-                                control=control, auto_arm=args.arm,
-                                neighbour_timeout=args.neighbour_timeout),
-                    SimBackend(theta0=theta0, clock=time.monotonic)) for i in ids]
+    configs = [make_config(args, i, array.tiles[i], array) for i in ids]
+    theta0, _ = kinematics.inverse(list(configs[0].control.rest))
+    agents = [Agent(c, SimBackend(theta0=theta0, clock=time.monotonic)) for c in configs]
 
     async def main(stop: asyncio.Event) -> int:
         session = await open_session(opts, stop)
