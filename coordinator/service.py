@@ -110,11 +110,7 @@ class Coordinator:
                 # reconnected or late tiles get the pattern without having to ask
                 republish += 1.0
                 self._put_pattern()
-            self._clock_pub.put(codec.encode({
-                "t": self.array_time(), "seq": self._seq, "rate": self.config.clock_hz,
-                "epoch": self.epoch, "version": self.book.active.version if self.book.active
-                else 0,
-            }))
+            self._clock_pub.put(self.clock_message())
             nxt += period
             if nxt < self.clock():
                 nxt = self.clock() + period
@@ -157,6 +153,15 @@ class Coordinator:
         log.info("pattern v%d at t=%.3f: %s", v.version, v.apply_at, v.to_dict())
         self._put_pattern()
         return True
+
+    def clock_message(self) -> bytes:
+        """The ``<prefix>/clock`` payload now: array time (s), sequence number, rate (Hz),
+        epoch and active version."""
+        return codec.encode({
+            "t": self.array_time(), "seq": self._seq, "rate": self.config.clock_hz,
+            "epoch": self.epoch, "version": self.book.active.version if self.book.active
+            else 0,
+        })
 
     def pattern_message(self) -> bytes:
         """The active pattern as published on ``<prefix>/pattern`` (with this epoch)."""
