@@ -90,6 +90,8 @@ class MotorModel:
             if self.holding or self.watchdog_tripped:
                 v_set = np.zeros(3)
                 self._pos_i[:] = 0.0
+                # a stale velocity integral would keep the leg creeping for seconds
+                self._vel_i[:] = 0.0
             else:
                 err = self.target - self.theta
                 self._pos_i += err * h
