@@ -261,9 +261,18 @@ class Agent:
         t = data.get("t")
         if not codec.finite(t):
             raise ParamError("t", t, "finite array time in s")
-        if not self.sync.observe(float(t), received,
-                                 data.get("epoch") if isinstance(data.get("epoch"), int) else
-                                 None) and self.controller.mode == ACTIVE:
+        epoch = data.get("epoch") if isinstance(data.get("epoch"), int) else None
+        restarted = epoch is not None and self.sync.epoch is not None and epoch != self.sync.epoch
+        ok = self.sync.observe(float(t), received, epoch)
+        if restarted:
+            # a new coordinator restarted array time: the patterns of the old epoch (and
+            # their apply_at) mean nothing on the new time base, whatever arrives first
+            if self._pattern_epoch != epoch:
+                self.controller.reset_patterns()
+                self._pattern_epoch = None
+            if self.controller.mode == ACTIVE:
+                self.controller.enter_hold("coordinator restarted")
+        elif not ok and self.controller.mode == ACTIVE:
             self.controller.enter_hold("array time jumped")
 
     def _on_command(self, data: dict[str, Any], now: float) -> None:
