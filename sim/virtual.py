@@ -234,8 +234,12 @@ class VirtualBus:
             self.coordinator._on_alive(self.keys.tile_alive(tid), kind)
 
     # ----- coordinator --------------------------------------------------
-    def start_coordinator(self, initial: dict[str, Any] | None = None) -> Coordinator:
-        """A new coordinator (new epoch, array time restarting at 0) with fake publishers."""
+    def start_coordinator(self, initial: dict[str, Any] | None = None,
+                          announce: bool = True) -> Coordinator:
+        """A new coordinator (new epoch, array time restarting at 0) with fake publishers.
+
+        With ``announce=False`` its first pattern message is lost, so tiles see
+        the new clock ~1 s before the pattern (the periodic republish)."""
         if self.coordinator is not None:
             raise ValueError("the coordinator is already running")
         config = CoordinatorConfig(clock_hz=self.clock_hz,
@@ -252,7 +256,8 @@ class VirtualBus:
         self._inbox[COORDINATOR] = []
         for tid in self.agents:
             c._on_alive(k.tile_alive(tid), "put")
-        c._put_pattern()
+        if announce:
+            c._put_pattern()
         self._next_clock = self.now
         self._republish = self.now + 1.0
         return c

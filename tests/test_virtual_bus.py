@@ -1,0 +1,105 @@
+"""The virtual bus itself (routing, liveliness, determinism) and agent behaviours it pins down."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.invariants import InvariantChecker
+from sim.virtual import VirtualBus
+from tilenode import kinematics as kin
+from tilenode.arrayspec import ArraySpec, grid_tiles
+from tilenode.control import ACTIVE, HOLD, INACTIVE
+
+SPEC = ArraySpec(tiles=grid_tiles(2, 3))  # ids 1..3 on j = 0, 4..6 on j = 1
+INITIAL = {"preset": "A", "phi_max": 0.08}
+
+
+def _armed_bus(**kw) -> tuple[VirtualBus, InvariantChecker]:
+    bus = VirtualBus(SPEC, initial=INITIAL, **kw)
+    chk = InvariantChecker()
+    bus.run(15, chk)
+    assert set(bus.modes().values()) == {INACTIVE}
+    bus.arm()
+    bus.run(150, chk)
+    assert set(bus.modes().values()) == {ACTIVE}, bus.modes()
+    return bus, chk
+
+
+def test_links_reach_exactly_the_facing_neighbour() -> None:
+    bus = VirtualBus(SPEC, initial=INITIAL)
+    bus.run(12)  # the first pattern applies lead = 0.08 s after the coordinator starts
+    # tile 2 at (1, 0) has W (tile 1), E (tile 3), N (tile 5); nothing to the south
+    assert sorted(bus.agents[2].neighbours) == ["E", "N", "W"]
+    assert sorted(bus.agents[1].neighbours) == ["E", "N"]
+    assert bus.agents[2].neighbours["W"].heard == pytest.approx(bus.now - bus.dt)  # 1 tick
+    assert bus.agents[2]._nb_alive == {"E": True, "N": True, "W": True}
+    assert bus.coordinator is not None and bus.coordinator.tiles_up == {
+        str(t) for t in SPEC.tiles}
+    assert bus.state(6)["mode"] == INACTIVE
+
+
+def test_runs_are_deterministic() -> None:
+    a, _ = _armed_bus()
+    b, _ = _armed_bus()
+    assert a.states == b.states
+    assert np.array_equal(a.backends[4].model.theta, b.backends[4].model.theta)
+
+
+def test_killed_tile_neighbours_hold_at_once_and_revived_tile_rejoins() -> None:
+    bus, chk = _armed_bus()
+    bus.kill_tile(2)
+    bus.run(1, chk)  # liveliness delete: seen at the next tick
+    assert {t: m for t, m in bus.modes().items() if t in (1, 3, 5)} == {1: HOLD, 3: HOLD,
+                                                                         5: HOLD}
+    assert bus.coordinator is not None and "2" not in bus.coordinator.tiles_up
+    bus.run(50, chk)
+    bus.start_tile(2)
+    bus.run(5, chk)
+    assert bus.agents[2].controller.mode == INACTIVE
+    bus.arm()
+    bus.run(200, chk)
+    assert set(bus.modes().values()) == {ACTIVE}
+    k = {t: a.controller.k for t, a in bus.agents.items()}
+    t = bus.agents[2].sync.array_time(bus.now)
+    target = bus.agents[2].controller.current.pattern.pose(t, k[2])
+    assert np.allclose(bus.agents[2].controller.cmd, target, atol=1e-6)  # in phase again
+
+
+def test_coordinator_death_ramps_to_rest_within_limits_and_holds() -> None:
+    bus, chk = _armed_bus()
+    bus.kill_coordinator()
+    bus.run(25, chk)  # within the 0.3 s clock timeout: still following the pattern
+    assert set(bus.modes().values()) == {ACTIVE}
+    bus.run(10, chk)
+    assert set(bus.modes().values()) == {HOLD}
+    assert bus.run_until(lambda b: not any(a.controller.resting for a in b.agents.values()),
+                         600, chk)
+    assert chk.worst["ramp_speed"] <= bus.control.ramp_speed + 1e-9
+    rest = np.asarray(bus.control.rest)
+    for tid in bus.agents:
+        last = kin.forward(bus.backends[tid].sent, bus.geometry)  # the last setpoint
+        assert np.allclose(last[1:], rest[1:], atol=1e-3)
+        assert np.allclose(bus.pose(tid)[1:], rest[1:], atol=0.05)  # motor tracking lag
+
+
+@pytest.mark.parametrize("announce", [True, False])
+def test_coordinator_restart_holds_whatever_arrives_first(announce: bool) -> None:
+    """A new epoch on the clock (array time restarted) must not be applied as a phase step
+    while the tile still follows the old pattern, even if the clock beats the pattern."""
+    bus, chk = _armed_bus()
+    bus.kill_coordinator()
+    bus.run(10, chk)  # shorter than the clock timeout: tiles are still active
+    assert set(bus.modes().values()) == {ACTIVE}
+    c = bus.start_coordinator(announce=announce)
+    bus.run(2, chk)
+    assert all(a.sync.epoch == c.epoch for a in bus.agents.values())
+    assert set(bus.modes().values()) == {HOLD}, {t: a.controller.reason for t, a in
+                                                 bus.agents.items()}
+    bus.run(120, chk)  # the pattern of the new epoch arrives (republished after 1 s)
+    assert set(bus.modes().values()) == {HOLD}  # nothing moves until re-armed
+    assert all(a.controller.current is not None and a.controller.current.version == 1
+               for a in bus.agents.values())
+    bus.arm()
+    bus.run(150, chk)
+    assert set(bus.modes().values()) == {ACTIVE}

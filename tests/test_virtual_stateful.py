@@ -1,0 +1,111 @@
+"""Stateful property test over the virtual bus: puts, kills, revives, coordinator death and
+return, arm/disarm and ticks, with the safety invariants of sim.invariants checked after
+every tick on every live tile (leg limits, speed limits, ramp limits, α ≤ L, nothing moves
+while not armed), plus: after a coordinator restart no tile is active until re-armed.
+
+``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 12 runs of up to 25 steps).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import hypothesis.strategies as st
+from hypothesis import HealthCheck, settings
+from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
+
+from sim.invariants import InvariantChecker
+from sim.virtual import VirtualBus
+from tilenode import codec
+from tilenode.arrayspec import ArraySpec, grid_tiles
+from tilenode.control import ACTIVE
+
+SPEC = ArraySpec(tiles=grid_tiles(2, 3))
+INITIAL = {"preset": "A", "phi_max": 0.08}
+
+valid_updates = st.fixed_dictionaries({}, optional={
+    "f_s": st.floats(0.05, 0.6), "f_h": st.floats(0.05, 0.6),
+    "phi_max": st.floats(0.0, 0.09), "h_max": st.floats(0.0, 15.0),
+    "delta": st.sampled_from([0.0, math.pi / 2, math.pi, -math.pi / 2]),
+})
+invalid_updates = st.one_of(
+    st.fixed_dictionaries({"phi_max": st.floats(0.3, 1.2)}),  # infeasible for L = 100 mm
+    st.fixed_dictionaries({"f_s": st.sampled_from([-1.0, 11.0, math.nan, math.inf])}),
+    st.fixed_dictionaries({"kind": st.sampled_from(["wave", "", "states"]),
+                           "phi_f": st.floats(1.0, 2.0)}),
+    st.dictionaries(st.text(max_size=6), st.integers(), max_size=3),
+)
+
+
+class ArrayMachine(RuleBasedStateMachine):
+    """A 2x3 array on the virtual bus."""
+
+    @initialize()
+    def start(self) -> None:
+        self.bus = VirtualBus(SPEC, initial=INITIAL, seed=1)
+        self.check = InvariantChecker()
+        self.armed_since_restart = True
+        self.bus.run(15, self._each)
+
+    def _each(self, bus: VirtualBus) -> None:
+        self.check(bus)
+        c = bus.coordinator
+        if c is not None and not self.armed_since_restart:
+            for tid, a in bus.agents.items():
+                assert not (a.sync.epoch == c.epoch and a.controller.mode == ACTIVE), \
+                    f"tile {tid} active after a coordinator restart without re-arm"
+
+    @rule(update=st.one_of(valid_updates, invalid_updates), as_json=st.booleans())
+    def put_pattern(self, update: dict, as_json: bool) -> None:
+        try:
+            payload = json.dumps(update, allow_nan=False).encode() if as_json else None
+        except ValueError:
+            payload = None
+        self.bus.put(self.bus.keys.pattern_set, payload or codec.encode(update))
+        self.bus.run(2, self._each)
+
+    @precondition(lambda self: len(self.bus.agents) > 0)
+    @rule(data=st.data())
+    def kill(self, data: st.DataObject) -> None:
+        self.bus.kill_tile(data.draw(st.sampled_from(sorted(self.bus.agents)), "tile"))
+
+    @precondition(lambda self: len(self.bus.agents) < len(SPEC.tiles))
+    @rule(data=st.data())
+    def revive(self, data: st.DataObject) -> None:
+        dead = sorted(set(SPEC.tiles) - set(self.bus.agents))
+        self.bus.start_tile(data.draw(st.sampled_from(dead), "tile"))
+
+    @precondition(lambda self: self.bus.coordinator is not None)
+    @rule()
+    def coordinator_death(self) -> None:
+        self.bus.kill_coordinator()
+
+    @precondition(lambda self: self.bus.coordinator is None)
+    @rule(announce=st.booleans())
+    def coordinator_return(self, announce: bool) -> None:
+        self.bus.start_coordinator(announce=announce)
+        self.armed_since_restart = False
+
+    @rule(arm=st.sampled_from([True, True, False]))
+    def arm(self, arm: bool) -> None:
+        self.bus.arm(arm)
+        if arm and self.bus.coordinator is not None:
+            self.armed_since_restart = True
+
+    @rule(ticks=st.integers(1, 120))
+    def advance(self, ticks: int) -> None:
+        self.bus.run(ticks, self._each)
+
+    @invariant()
+    def no_tile_crashed_on_input(self) -> None:
+        for tid, a in self.bus.agents.items():
+            assert a.stats["bad_messages"] == 0, (tid, a._last_error)
+
+
+_RUNS = max(12, int(os.environ.get("DMS_FUZZ_EXAMPLES", "0")) // 200)
+ArrayMachine.TestCase.settings = settings(
+    max_examples=_RUNS, stateful_step_count=25, deadline=None, derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow], print_blob=True)
+TestArrayMachine = ArrayMachine.TestCase
