@@ -10,7 +10,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from tilenode import analysis
+from tilenode import analysis, codec
 from tilenode.arrayspec import ArraySpec
 from tilenode.errors import InfeasibleError, ParamError
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
@@ -76,7 +76,7 @@ class PatternBook:
                 PRESETS.get(update["preset"], {}).get("phi_max") == PLANNED and \
                 "phi_max" not in update:
             delta = update.get("delta", 0.0)
-            if isinstance(delta, (int, float)) and math.isfinite(delta):
+            if codec.finite(delta):
                 planned = self.planned_phi(update["preset"], float(delta))
         pattern = merge(current, update, planned_phi=planned)
         self.check_feasible(pattern)

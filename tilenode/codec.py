@@ -70,5 +70,10 @@ def _preview(data: bytes) -> str:
 
 
 def finite(x: Any) -> bool:
-    """True for a finite int/float (not bool)."""
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+    """True for a finite int/float (not bool); an int too large for a float is not finite."""
+    if not isinstance(x, (int, float)) or isinstance(x, bool):
+        return False
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int beyond the float range (JSON allows any size)
+        return False

@@ -30,7 +30,9 @@ class ParamError(TileError, ValueError):
         self.value = value
         self.allowed = allowed
         self.reason = reason
-        msg = f"{field}={value!r} is not allowed: {allowed}"
+        shown = repr(value)
+        shown = shown if len(shown) <= 200 else shown[:200] + "…"  # never echo a huge payload
+        msg = f"{str(field)[:100]}={shown} is not allowed: {allowed}"
         if reason:
             msg += f" ({reason})"
         super().__init__(msg)
@@ -89,6 +91,9 @@ class BackendError(TileError, OSError):
 
 
 def _plain(value: Any) -> Any:
+    if isinstance(value, int) and not isinstance(value, bool) and not -2**63 <= value < 2**64:
+        return repr(value)  # beyond what msgpack can encode
     if isinstance(value, (str, int, float, bool)) or value is None:
-        return value
-    return repr(value)
+        return value if not isinstance(value, str) or len(value) <= 200 else value[:200] + "…"
+    text = repr(value)
+    return text if len(text) <= 200 else text[:200] + "…"

@@ -87,7 +87,10 @@ class _Spec:
     def check(self, name: str, value: Any) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ParamError(name, value, self.describe(name), "must be a number")
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # an int beyond the float range
+            v = math.inf
         if not math.isfinite(v):
             raise ParamError(name, value, self.describe(name), "must be finite")
         if v < self.lo or v > self.hi or (self.lo_open and v == self.lo):
@@ -354,14 +357,23 @@ class Versioned:
     def from_dict(cls, data: dict[str, Any]) -> Versioned:
         """Parse a ``<prefix>/pattern`` message (``epoch`` and other envelope keys ignored)."""
         version, apply_at = data.get("version"), data.get("apply_at")
-        if isinstance(version, bool) or not isinstance(version, int) or isinstance(
+        if isinstance(version, bool) or not isinstance(version, int) or not \
+                0 <= version < 2**63 or isinstance(
                 apply_at, bool) or not isinstance(apply_at, (int, float)) or not math.isfinite(
-                apply_at):
+                _float(apply_at)):
             raise ParamError("pattern", {k: data.get(k) for k in ("version", "apply_at")},
-                             "an int version and a finite apply_at in s")
+                             "an int version in 0..2^63-1 and a finite apply_at in s")
         params = {k: v for k, v in data.items() if k not in _ENVELOPE}
         return cls(version, float(apply_at), from_dict(params))
 
 
 #: Keys of a pattern message that are not pattern parameters.
 _ENVELOPE = ("version", "apply_at", "epoch")
+
+
+def _float(x: int | float) -> float:
+    """float(x), or inf for an int beyond the float range."""
+    try:
+        return float(x)
+    except OverflowError:
+        return math.inf
