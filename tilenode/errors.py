@@ -32,7 +32,8 @@ class ParamError(TileError, ValueError):
         self.reason = reason
         shown = repr(value)
         shown = shown if len(shown) <= 200 else shown[:200] + "…"  # never echo a huge payload
-        msg = f"{str(field)[:100]}={shown} is not allowed: {allowed}"
+        name = str(field)[:100] or "''"  # an empty key in a payload is still named
+        msg = f"{name}={shown} is not allowed: {allowed}"
         if reason:
             msg += f" ({reason})"
         super().__init__(msg)
