@@ -20,7 +20,7 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 class ZenohOptions:
     """Where and how to open a Zenoh session."""
 
-    mode: str = "client"
+    mode: str | None = "client"  # None: the config file's mode (or Zenoh's default)
     connect: tuple[str, ...] = (DEFAULT_ENDPOINT,)
     listen: tuple[str, ...] = ()
     config_file: str | None = None
@@ -31,10 +31,18 @@ class ZenohOptions:
     def to_config(self):  # -> zenoh.Config
         import zenoh
 
-        if self.mode not in ("client", "peer", "router"):
+        if self.mode is not None and self.mode not in ("client", "peer", "router"):
             raise ParamError("mode", self.mode, "client, peer or router")
-        conf = zenoh.Config.from_file(self.config_file) if self.config_file else zenoh.Config()
-        conf.insert_json5("mode", json.dumps(self.mode))
+        if self.mode is None and not self.config_file:
+            raise ParamError("mode", None, "client, peer or router (or a --zenoh-config file)")
+        try:
+            conf = zenoh.Config.from_file(self.config_file) if self.config_file else \
+                zenoh.Config()
+        except Exception as e:  # zenoh.ZError: missing file, bad JSON5, unknown key
+            raise ParamError("zenoh-config", self.config_file, "a readable Zenoh JSON5 config "
+                             "file", str(e).split(" at ")[0]) from e
+        if self.mode is not None:
+            conf.insert_json5("mode", json.dumps(self.mode))
         if self.connect:
             conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
         if self.listen:
@@ -56,20 +64,26 @@ def add_zenoh_args(parser: argparse.ArgumentParser, default_mode: str = "client"
                    help=f"endpoint to connect to (repeatable; default {default_connect})")
     g.add_argument("--listen", action="append", metavar="ENDPOINT",
                    help="endpoint to listen on (repeatable)")
-    g.add_argument("--mode", choices=("client", "peer", "router"), default=default_mode)
-    g.add_argument("--zenoh-config", metavar="FILE", help="a Zenoh JSON5 config file")
+    g.add_argument("--mode", choices=("client", "peer", "router"), default=None,
+                   help=f"session mode (default {default_mode}, or the --zenoh-config file's)")
+    g.add_argument("--zenoh-config", metavar="FILE",
+                   help="a Zenoh JSON5 config file (e.g. docs/zenoh/operator.json5 with "
+                   "user/password); its mode and endpoints apply unless given as flags")
     g.add_argument("--prefix", default="dms", help="key prefix (default dms)")
-    parser.set_defaults(_default_connect=default_connect)
+    parser.set_defaults(_default_connect=default_connect, _default_mode=default_mode)
 
 
 def options_from_args(args: argparse.Namespace) -> ZenohOptions:
     """Build :class:`ZenohOptions` from parsed ``add_zenoh_args`` flags."""
+    file = args.zenoh_config
     connect = args.connect if args.connect is not None else (
-        [args._default_connect] if args._default_connect and not args.listen else []
+        [args._default_connect] if args._default_connect and not args.listen and not file
+        else []
     )
+    mode = args.mode or (None if file else args._default_mode)
     if not all(isinstance(p, str) and p for p in [args.prefix]) or "*" in args.prefix:
         raise ParamError("prefix", args.prefix, "a key prefix without wildcards")
     return ZenohOptions(
-        mode=args.mode, connect=tuple(connect), listen=tuple(args.listen or ()),
+        mode=mode, connect=tuple(connect), listen=tuple(args.listen or ()),
         config_file=args.zenoh_config, prefix=args.prefix.strip("/"),
     )
