@@ -67,7 +67,12 @@ async def _set(args: argparse.Namespace, session: Any, keys: Keys) -> int:
     subs = [session.declare_subscriber(keys.pattern, inbox.callback),
             session.declare_subscriber(keys.pattern_error, inbox.callback)]
     try:
-        await asyncio.sleep(0.1)  # let the subscriptions propagate to the router
+        # the version in force before our put: the periodic republish of the same version
+        # (or an error about someone else's older update) is not our answer
+        before = await asyncio.to_thread(lambda: [
+            r.ok.payload.to_bytes() for r in session.get(keys.pattern, timeout=args.timeout)
+            if r.ok is not None])
+        known = _version(before[0]) if before else -1
         session.put(keys.pattern_set, json.dumps(update).encode())
         async with asyncio.timeout(args.timeout):
             while True:
@@ -75,11 +80,14 @@ async def _set(args: argparse.Namespace, session: Any, keys: Keys) -> int:
                 if msg is None:
                     break
                 data = codec.decode(msg.payload)
-                if msg.key == keys.pattern_error:
+                if not isinstance(data, dict):
+                    continue
+                if msg.key == keys.pattern_error and data.get("version", known) >= known:
                     print(f"rejected: {data.get('message')}", file=sys.stderr)
                     return 1
-                print(json.dumps(data))
-                return 0
+                if msg.key == keys.pattern and _version(msg.payload) > known:
+                    print(json.dumps(data))
+                    return 0
     except TimeoutError:
         pass
     finally:
@@ -87,6 +95,14 @@ async def _set(args: argparse.Namespace, session: Any, keys: Keys) -> int:
             s.undeclare()
     print(f"no answer from the coordinator within {args.timeout} s", file=sys.stderr)
     return 1
+
+
+def _version(payload: bytes) -> int:
+    try:
+        v = codec.decode_map(payload).get("version")
+    except ValueError:
+        return -1
+    return v if isinstance(v, int) else -1
 
 
 async def _get(args: argparse.Namespace, session: Any, keys: Keys) -> int:
