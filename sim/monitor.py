@@ -20,8 +20,11 @@ from tilenode.zconfig import ZenohOptions
 class Monitor:
     """Collects ``<prefix>/tile/*/state``, ``pattern`` and ``pattern/error`` messages."""
 
-    def __init__(self, endpoint: str, prefix: str = "dms", history: int = 0) -> None:
-        self.opts = ZenohOptions(mode="client", connect=(endpoint,), prefix=prefix)
+    def __init__(self, endpoint: str, prefix: str = "dms", history: int = 0,
+                 config_file: str | None = None) -> None:
+        # config_file: a client config with credentials, e.g. docs/zenoh/monitor.json5
+        self.opts = ZenohOptions(mode="client", connect=(endpoint,), prefix=prefix,
+                                 config_file=config_file)
         self.keys = Keys(prefix)
         self.lock = threading.Lock()
         self.latest: dict[int, dict[str, Any]] = {}

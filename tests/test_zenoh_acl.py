@@ -81,7 +81,12 @@ def test_only_the_operator_may_put_pattern_set_and_arm() -> None:
             tile.put("dms/pattern/set", json.dumps({"phi_max": 0.3, "n": i}).encode())
             tile.put("dms/arm", b'{"arm": true}')
             other.put("dms/pattern/set", b'{"f_s": 9}')
-        tile.put("dms/tile/3/state", b"tile state")
+        # a declared publisher (as the agents use) filters at the source: it must learn of
+        # subscribers declared after it connected (egress declare_subscriber in the ACL)
+        state_pub = tile.declare_publisher("dms/tile/3/state", express=True)
+        decls.append(state_pub)
+        time.sleep(0.1)
+        state_pub.put(b"tile state")
         operator.put("dms/pattern/set", b'{"f_s": 0.5}')
         operator.put("dms/arm", b'{"arm": true}')
         t0 = time.monotonic()
@@ -160,3 +165,36 @@ def test_cli_commands_take_the_config_files() -> None:
         except subprocess.TimeoutExpired:
             coord.kill()
             coord.wait()
+
+
+def test_an_array_runs_under_the_acl_and_only_the_operator_arms(tmp_path: Path) -> None:
+    from sim.monitor import Monitor
+    from sim.spawn import ArrayProcesses, SpawnConfig
+
+    router = tmp_path / "router.json5"  # the shipped file, with an absolute credentials path
+    router.write_text((DOCS / "router.json5").read_text().replace(
+        '"docs/zenoh/credentials.txt"', json.dumps(str(DOCS / "credentials.txt"))))
+    procs = ArrayProcesses(SpawnConfig(
+        grid="1x2", pattern=json.dumps({"preset": "A", "phi_max": 0.08}), arm=False,
+        coordinator_args=("--zenoh-config", str(router)),
+        tile_args=("--zenoh-config", str(DOCS / "tile.json5"), "--neighbour-timeout", "1.0",
+                   "--clock-timeout", "1.0")))
+    procs.start()
+    try:
+        with Monitor(procs.endpoint, config_file=str(DOCS / "monitor.json5")) as mon:
+            assert mon.wait_for(lambda m: len(m.latest) == 2 and all(
+                s["mode"] == "inactive" for s in m.latest.values()), 30), mon.snapshot()
+            ep = procs.endpoint
+            denied = _cli("coordinator", "arm", "--zenoh-config", "docs/zenoh/tile.json5",
+                          "--connect", ep)
+            assert denied.returncode == 0  # the put leaves; the router drops it
+            assert not mon.wait_for(lambda m: any(
+                s["mode"] == "active" for s in m.latest.values()), 1.5)
+            ok = _cli("coordinator", "arm", "--zenoh-config", "docs/zenoh/operator.json5",
+                      "--connect", ep)
+            assert ok.returncode == 0, ok.stderr
+            assert mon.wait_for(lambda m: all(
+                s["mode"] == "active" for s in m.latest.values()), 10), mon.snapshot()
+    finally:
+        codes = procs.stop()
+    assert all(c == 0 for c in codes.values()), codes
