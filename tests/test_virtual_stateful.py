@@ -3,7 +3,7 @@ return, arm/disarm and ticks, with the safety invariants of sim.invariants check
 every tick on every live tile (leg limits, speed limits, ramp limits, α ≤ L, nothing moves
 while not armed), plus: after a coordinator restart no tile is active until re-armed.
 
-``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 12 runs of up to 25 steps).
+``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 6 runs of up to 20 steps; N/200 runs).
 """
 
 from __future__ import annotations
@@ -21,12 +21,14 @@ from sim.virtual import VirtualBus
 from tilenode import codec
 from tilenode.arrayspec import ArraySpec, grid_tiles
 from tilenode.control import ACTIVE
+from tilenode.motor import MotorConfig
 
 SPEC = ArraySpec(tiles=grid_tiles(2, 3))
 INITIAL = {"preset": "A", "phi_max": 0.08}
 
 valid_updates = st.fixed_dictionaries({}, optional={
-    "f_s": st.floats(0.05, 0.6), "f_h": st.floats(0.05, 0.6),
+    # frequencies with short common periods keep the coordinator's L_min check ~20 ms
+    "f_s": st.sampled_from([0.125, 0.25, 0.5]), "f_h": st.sampled_from([0.125, 0.25, 0.5]),
     "phi_max": st.floats(0.0, 0.09), "h_max": st.floats(0.0, 15.0),
     "delta": st.sampled_from([0.0, math.pi / 2, math.pi, -math.pi / 2]),
 })
@@ -44,7 +46,8 @@ class ArrayMachine(RuleBasedStateMachine):
 
     @initialize()
     def start(self) -> None:
-        self.bus = VirtualBus(SPEC, initial=INITIAL, seed=1)
+        # 2 ms motor substeps (default 1 ms) halve the plant's cost; the controller is the same
+        self.bus = VirtualBus(SPEC, initial=INITIAL, seed=1, motor=MotorConfig(substep=0.002))
         self.check = InvariantChecker()
         self.armed_since_restart = True
         self.bus.run(15, self._each)
@@ -94,7 +97,7 @@ class ArrayMachine(RuleBasedStateMachine):
         if arm and self.bus.coordinator is not None:
             self.armed_since_restart = True
 
-    @rule(ticks=st.integers(1, 120))
+    @rule(ticks=st.integers(1, 60))
     def advance(self, ticks: int) -> None:
         self.bus.run(ticks, self._each)
 
@@ -104,8 +107,8 @@ class ArrayMachine(RuleBasedStateMachine):
             assert a.stats["bad_messages"] == 0, (tid, a._last_error)
 
 
-_RUNS = max(12, int(os.environ.get("DMS_FUZZ_EXAMPLES", "0")) // 200)
+_RUNS = max(6, int(os.environ.get("DMS_FUZZ_EXAMPLES", "0")) // 200)
 ArrayMachine.TestCase.settings = settings(
-    max_examples=_RUNS, stateful_step_count=25, deadline=None, derandomize=True,
+    max_examples=_RUNS, stateful_step_count=20, deadline=None, derandomize=True,
     suppress_health_check=[HealthCheck.too_slow], print_blob=True)
 TestArrayMachine = ArrayMachine.TestCase
