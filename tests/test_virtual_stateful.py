@@ -1,7 +1,8 @@
 """Stateful property test over the virtual bus: puts, kills, revives, coordinator death and
-return, arm/disarm and ticks, with the safety invariants of sim.invariants checked after
-every tick on every live tile (leg limits, speed limits, ramp limits, α ≤ L, nothing moves
-while not armed), plus: after a coordinator restart no tile is active until re-armed.
+return, arm/disarm, network delay and link loss, and ticks, with the safety invariants of
+sim.invariants checked after every tick on every live tile (leg limits, speed limits, ramp
+limits, α ≤ L, nothing moves while not armed), plus: after a coordinator restart no tile is
+active until re-armed.
 
 ``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 6 runs of up to 20 steps; N/200 runs).
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import random
 
 import hypothesis.strategies as st
 from hypothesis import HealthCheck, settings
@@ -96,6 +98,15 @@ class ArrayMachine(RuleBasedStateMachine):
         self.bus.arm(arm)
         if arm and self.bus.coordinator is not None:
             self.armed_since_restart = True
+
+    @rule(delay=st.sampled_from([0.0, 0.0, 0.01, 0.03]), loss=st.sampled_from([0.0, 0.1, 0.5]),
+          seed=st.integers(0, 2**16))
+    def network(self, delay: float, loss: float, seed: int) -> None:
+        """Delay every message by ``delay`` s and lose a fraction ``loss`` of link messages."""
+        rng = random.Random(seed)
+        self.bus.delay = delay
+        self.bus.drop = None if loss == 0 else (
+            lambda key, dest: "/link/" in key and rng.random() < loss)
 
     @rule(ticks=st.integers(1, 60))
     def advance(self, ticks: int) -> None:
