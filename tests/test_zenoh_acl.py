@@ -74,13 +74,19 @@ def test_only_the_operator_may_put_pattern_set_and_arm() -> None:
         tile = _client(ep, "tile")
         other = _client(ep, "monitor")  # a second read-only session (own puts stay local)
         sessions += [monitor, operator, tile, other]
-        for key in ("dms/pattern/set", "dms/arm", "dms/tile/*/state"):
+        for key in ("dms/pattern/set", "dms/arm", "dms/tile/*/state", "dms/pattern",
+                    "dms/clock"):
             decls.append(monitor.declare_subscriber(key, at_monitor))
+        # a tile posing as the coordinator: its pattern queryable must never answer
+        decls.append(tile.declare_queryable("dms/pattern", lambda q: q.reply("dms/pattern",
+                                                                             b"fake")))
         time.sleep(0.3)  # subscriptions propagate
         for i in range(5):
             tile.put("dms/pattern/set", json.dumps({"phi_max": 0.3, "n": i}).encode())
             tile.put("dms/arm", b'{"arm": true}')
             other.put("dms/pattern/set", b'{"f_s": 9}')
+            tile.put("dms/pattern", b'{"version": 99}')
+            tile.put("dms/clock", b'{"t": 1e6}')
         # a declared publisher (as the agents use) filters at the source: it must learn of
         # subscribers declared after it connected (egress declare_subscriber in the ACL)
         state_pub = tile.declare_publisher("dms/tile/3/state", express=True)
@@ -98,6 +104,9 @@ def test_only_the_operator_may_put_pattern_set_and_arm() -> None:
         for rec in (at_router, at_monitor):
             assert [p for k, p in rec.got if k == "dms/pattern/set"] == [b'{"f_s": 0.5}']
             assert [p for k, p in rec.got if k == "dms/arm"] == [b'{"arm": true}']
+        assert not [k for k, _ in at_monitor.got if k in ("dms/pattern", "dms/clock")]
+        replies = [r for r in monitor.get("dms/pattern", timeout=1.0) if r.ok is not None]
+        assert replies == []
         assert latency < 5.0
     finally:
         for d in decls:
@@ -198,3 +207,30 @@ def test_an_array_runs_under_the_acl_and_only_the_operator_arms(tmp_path: Path) 
     finally:
         codes = procs.stop()
     assert all(c == 0 for c in codes.values()), codes
+
+
+def test_a_coordinator_client_behind_a_separate_router() -> None:
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    router = _router(ep)  # stands for zenohd started with router.json5
+    coord = subprocess.Popen(
+        [sys.executable, "-m", "coordinator", "--zenoh-config", "docs/zenoh/coordinator.json5",
+         "--connect", ep, "--pattern", json.dumps({"preset": "A", "phi_max": 0.08})],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    clock = _Recorder()
+    monitor = _client(ep, "monitor")
+    sub = monitor.declare_subscriber("dms/clock", clock)
+    try:
+        assert clock.wait(lambda got: len(got) >= 3, 20.0), coord.stderr
+        res = _cli("coordinator", "set", "--zenoh-config", "docs/zenoh/operator.json5",
+                   "--connect", ep, "f_s=0.5")
+        assert res.returncode == 0 and '"f_s": 0.5' in res.stdout, res.stderr
+    finally:
+        sub.undeclare()
+        monitor.close()
+        coord.terminate()
+        try:
+            coord.wait(10)
+        except subprocess.TimeoutExpired:
+            coord.kill()
+            coord.wait()
+        router.close()
