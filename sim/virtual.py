@@ -43,6 +43,7 @@ from tilenode import codec
 from tilenode import kinematics as kin
 from tilenode.agent import Agent, AgentConfig
 from tilenode.arrayspec import ArraySpec
+from tilenode.backends.base import LegState
 from tilenode.backends.sim import SimBackend
 from tilenode.bridge import Message
 from tilenode.clocksync import ClockConfig
@@ -69,9 +70,21 @@ class RecordingBackend(SimBackend):
         self.sent: np.ndarray | None = None
         self.commanded = False
         self.held = False
+        self.fault: str | None = None
 
     def new_tick(self) -> None:
         self.commanded = self.held = False
+
+    def inject(self, fault: str | None) -> None:
+        """Report the device as disconnected with ``fault`` (e.g. "unplugged"); None clears.
+        The motors keep their own state (the motor watchdog stops them)."""
+        self.fault = fault
+
+    def _read(self) -> LegState:
+        state = super()._read()
+        if self.fault is None:
+            return state
+        return LegState(state.theta, state.speed, False, (self.fault,))
 
     def command(self, theta: Any) -> np.ndarray:
         self.sent = np.array(theta, float)

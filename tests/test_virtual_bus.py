@@ -9,7 +9,7 @@ from sim.invariants import InvariantChecker
 from sim.virtual import VirtualBus
 from tilenode import kinematics as kin
 from tilenode.arrayspec import ArraySpec, grid_tiles
-from tilenode.control import ACTIVE, HOLD, INACTIVE
+from tilenode.control import ACTIVE, FAULT, HOLD, INACTIVE
 
 SPEC = ArraySpec(tiles=grid_tiles(2, 3))  # ids 1..3 on j = 0, 4..6 on j = 1
 INITIAL = {"preset": "A", "phi_max": 0.08}
@@ -103,3 +103,17 @@ def test_coordinator_restart_holds_whatever_arrives_first(announce: bool) -> Non
     bus.arm()
     bus.run(150, chk)
     assert set(bus.modes().values()) == {ACTIVE}
+
+
+def test_unplugged_tile_faults_holds_and_needs_a_rearm() -> None:
+    bus, chk = _armed_bus()
+    bus.backends[2].inject("unplugged")
+    bus.run(1, chk)
+    assert bus.agents[2].controller.mode == FAULT and "unplugged" in bus.state(2)["reason"]
+    bus.run(30, chk)  # the checker asserts no setpoint and legs still after 0.15 s
+    bus.backends[2].inject(None)
+    bus.run(30, chk)
+    assert bus.agents[2].controller.mode == FAULT  # replugging alone does not move it
+    bus.arm()
+    bus.run(150, chk)
+    assert bus.agents[2].controller.mode == ACTIVE

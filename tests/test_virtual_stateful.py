@@ -1,10 +1,10 @@
 """Stateful property test over the virtual bus: puts, kills, revives, coordinator death and
-return, arm/disarm, network delay and link loss, and ticks, with the safety invariants of
-sim.invariants checked after every tick on every live tile (leg limits, speed limits, ramp
-limits, α ≤ L, nothing moves while not armed), plus: after a coordinator restart no tile is
-active until re-armed.
+return, backend faults, arm/disarm, network delay and link loss, and ticks, with the safety
+invariants of sim.invariants checked after every tick on every live tile (leg limits, speed
+limits, ramp limits, α ≤ L, nothing moves while not armed), plus: after a coordinator
+restart no tile is active until re-armed.
 
-``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 6 runs of up to 20 steps; N/200 runs).
+``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 40 runs of up to 20 steps; N/200 runs).
 """
 
 from __future__ import annotations
@@ -82,6 +82,12 @@ class ArrayMachine(RuleBasedStateMachine):
         dead = sorted(set(SPEC.tiles) - set(self.bus.agents))
         self.bus.start_tile(data.draw(st.sampled_from(dead), "tile"))
 
+    @rule(data=st.data(), fault=st.sampled_from([None, "unplugged", "watchdog"]))
+    def backend_fault(self, data: st.DataObject, fault: str | None) -> None:
+        """Unplug (or replug) a tile's device: it enters fault and needs a re-arm."""
+        tid = data.draw(st.sampled_from(sorted(SPEC.tiles)), "tile")
+        self.bus.backends[tid].inject(fault)
+
     @precondition(lambda self: self.bus.coordinator is not None)
     @rule()
     def coordinator_death(self) -> None:
@@ -118,7 +124,7 @@ class ArrayMachine(RuleBasedStateMachine):
             assert a.stats["bad_messages"] == 0, (tid, a._last_error)
 
 
-_RUNS = max(6, int(os.environ.get("DMS_FUZZ_EXAMPLES", "0")) // 200)
+_RUNS = max(40, int(os.environ.get("DMS_FUZZ_EXAMPLES", "0")) // 200)
 ArrayMachine.TestCase.settings = settings(
     max_examples=_RUNS, stateful_step_count=20, deadline=None, derandomize=True,
     suppress_health_check=[HealthCheck.too_slow], print_blob=True)
