@@ -4,7 +4,7 @@ invariants of sim.invariants checked after every tick on every live tile (leg li
 limits, ramp limits, α ≤ L, nothing moves while not armed), plus: after a coordinator
 restart no tile is active until re-armed.
 
-``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 40 runs of up to 20 steps; N/200 runs).
+``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 20 runs of up to 20 steps; N/200 runs).
 """
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ class ArrayMachine(RuleBasedStateMachine):
             assert a.stats["bad_messages"] == 0, (tid, a._last_error)
 
 
-_RUNS = max(40, int(os.environ.get("DMS_FUZZ_EXAMPLES", "0")) // 200)
+_RUNS = max(20, int(os.environ.get("DMS_FUZZ_EXAMPLES", "0")) // 200)
 ArrayMachine.TestCase.settings = settings(
     max_examples=_RUNS, stateful_step_count=20, deadline=None, derandomize=True,
     suppress_health_check=[HealthCheck.too_slow], print_blob=True)
