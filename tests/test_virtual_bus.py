@@ -7,6 +7,7 @@ import pytest
 
 from sim.invariants import InvariantChecker
 from sim.virtual import VirtualBus
+from tilenode import codec
 from tilenode import kinematics as kin
 from tilenode.arrayspec import ArraySpec, grid_tiles
 from tilenode.control import ACTIVE, FAULT, HOLD, INACTIVE
@@ -117,3 +118,24 @@ def test_unplugged_tile_faults_holds_and_needs_a_rearm() -> None:
     bus.arm()
     bus.run(150, chk)
     assert bus.agents[2].controller.mode == ACTIVE
+
+
+def test_rearm_while_active_or_ramping_keeps_the_setpoint_continuous() -> None:
+    """An arm put while a tile moves must not jump its setpoint back to the (lagging)
+    measured legs: the checker bounds the step between consecutive setpoints."""
+    bus, chk = _armed_bus()
+    bus.put(bus.keys.pattern_set, codec.encode({"f_s": 2.0, "f_h": 2.0}))
+    bus.run(200, chk)
+    assert bus.errors == [] and chk.worst["speed"] > 1.5  # legs near the speed limit
+    for _ in range(8):  # re-arm at different phases of the motion
+        bus.arm()
+        bus.run(13, chk)
+    assert set(bus.modes().values()) == {ACTIVE}
+    bus.kill_coordinator()
+    bus.run(40, chk)  # now ramping to rest
+    assert all(a.controller.resting for a in bus.agents.values())
+    c = bus.start_coordinator()
+    bus.run(5, chk)
+    assert all(a.sync.epoch == c.epoch for a in bus.agents.values())
+    bus.arm()
+    bus.run(100, chk)

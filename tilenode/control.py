@@ -125,10 +125,16 @@ class Controller:
         return True
 
     def arm(self, t: float, theta_meas: Array) -> None:
-        """Start (or resume) following the pattern, ramping from the measured legs."""
+        """Start (or resume) following the pattern, ramping from the measured legs.
+
+        A tile that is already active ignores it; one still being commanded (ramping to
+        rest) ramps on from its current setpoint, not from the measured legs that lag it
+        (that jump broke the leg-speed limit)."""
+        if self.mode == ACTIVE and self.armed:
+            return
         self.armed = True
         self._resting = False
-        self._start_ramp(t, theta_meas)
+        self._start_ramp(t, self.theta_cmd if self.theta_cmd is not None else theta_meas)
         if self.mode in (INACTIVE, HOLD, FAULT):
             self.mode = ACTIVE
             self.reason = ""
