@@ -139,3 +139,19 @@ def test_rearm_while_active_or_ramping_keeps_the_setpoint_continuous() -> None:
     assert all(a.sync.epoch == c.epoch for a in bus.agents.values())
     bus.arm()
     bus.run(100, chk)
+
+
+def test_forwarded_command_reaches_the_next_tile() -> None:
+    bus, chk = _armed_bus()
+    cmd = {"op": "forward", "dir": "N", "hops": 2, "cmd": {"op": "hold", "reason": "fwd test"}}
+    bus.put(bus.keys.tile_cmd(2), codec.encode(cmd))
+    bus.run(3, chk)
+    a5 = bus.agents[5]  # (1, 1), north of tile 2 at (1, 0)
+    assert a5.controller.mode == HOLD and a5.controller.reason == "fwd test"
+    assert all(a.stats["bad_messages"] == 0 for a in bus.agents.values())
+    # a command that cannot be re-encoded (a 31-digit int) is rejected where it arrives
+    bus.put(bus.keys.tile_cmd(3), b'{"op": "forward", "dir": "N", "hops": 2, "cmd": {"x": 1' +
+            b"0" * 30 + b"}}")
+    bus.run(2, chk)
+    assert bus.agents[3].stats["bad_messages"] == 1
+    assert bus.state(3)["error"].startswith(bus.keys.tile_cmd(3) + ": cmd=")

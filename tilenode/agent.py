@@ -288,7 +288,7 @@ class Agent:
         elif op == "disarm":
             self.controller.disarm()
         elif op == "hold":
-            self.controller.enter_hold(str(data.get("reason", "hold requested")))
+            self.controller.enter_hold(str(data.get("reason", "hold requested"))[:200])
         elif op == "forward":
             self._forward(data)
         else:
@@ -303,24 +303,35 @@ class Agent:
         if d not in self.links or not isinstance(hops, int) or not isinstance(inner, dict):
             raise ParamError("forward", data, "dir in the tile's links, int hops, cmd map")
         if hops > 1:
-            self._pubs[d].put(codec.encode({"fwd": {**data, "hops": hops - 1}}))
+            msg = {"op": "forward", "dir": d, "hops": hops - 1, "cmd": inner}
+            try:
+                payload = codec.encode({"fwd": msg})
+            except (OverflowError, TypeError, ValueError) as e:  # e.g. a 30-digit int
+                raise ParamError("cmd", "not encodable", "a msgpack-encodable map",
+                                 str(e)) from e
+            self._pubs[d].put(payload)
 
     def _on_link(self, key: str, data: dict[str, Any], received: float) -> None:
         d = next((d for d in self.links if key == self.keys.facing(self.config.index, d)), None)
         if d is None:
             return
+        fwd = data.get("fwd")
+        if fwd is not None:
+            # a forwarded command travels alone (no poses): it says nothing about the
+            # neighbour's pose and must not be rejected for lacking one
+            if not isinstance(fwd, dict) or not isinstance(fwd.get("cmd"), dict):
+                raise ParamError("fwd", type(fwd).__name__, "a map with a cmd map")
+            self._on_command(fwd["cmd"], received)
+            hops = fwd.get("hops", 0)
+            out = {"E": "W", "W": "E", "N": "S", "S": "N"}[d]
+            if isinstance(hops, int) and hops > 0 and out in self._pubs:
+                self._forward({**fwd, "dir": out})
+            if "meas" not in data:
+                return
         pose = _pose(data.get("meas"))
         nxt = _pose(data.get("next", data.get("meas")))
-        now = received
-        self.neighbours[d] = Neighbour(nxt, pose, str(data.get("mode", "")), now)
+        self.neighbours[d] = Neighbour(nxt, pose, str(data.get("mode", ""))[:20], received)
         self._nb_alive.setdefault(d, True)
-        fwd = data.get("fwd")
-        if isinstance(fwd, dict) and isinstance(fwd.get("cmd"), dict):
-            self._on_command(fwd["cmd"], now)
-            if fwd.get("hops", 0) > 0 and d in self.links:
-                out = {"E": "W", "W": "E", "N": "S", "S": "N"}[d]
-                if out in self._pubs:
-                    self._forward({**fwd, "dir": out})
 
     def _on_alive(self, msg: Message) -> None:
         for d, spec in self.links.items():
