@@ -24,7 +24,7 @@ INITIAL = {"preset": "A", "phi_max": 0.08}
 
 def speed(spec: ArraySpec, seconds: float, motor: MotorConfig | None) -> float:
     bus = VirtualBus(spec, initial=INITIAL, motor=motor)
-    bus.run(15)
+    bus.run(40)
     bus.arm()
     ticks = int(seconds * bus.control.rate_hz)
     t0 = time.process_time()
@@ -36,7 +36,7 @@ def scenario(spec: ArraySpec) -> None:
     bus = VirtualBus(spec, initial=INITIAL)
     chk = InvariantChecker()
     t0 = time.process_time()
-    bus.run(15, chk)
+    bus.run(40, chk)
     bus.arm()
     bus.run(300, chk)
     bus.put(bus.keys.pattern_set, codec.encode({"f_s": 0.5}))
@@ -53,7 +53,7 @@ def scenario(spec: ArraySpec) -> None:
           f"({n * bus.dt * 1e3:.0f} ms virtual)")
     bus.run(100, chk)
     bus.start_tile(victim)
-    bus.run(10, chk)
+    bus.run(40, chk)
     bus.arm()
     bus.run(300, chk)
     bus.kill_coordinator()

@@ -86,10 +86,12 @@ class Coordinator:
             k.clock, congestion_control=zenoh.CongestionControl.DROP, express=True)
         self._pattern_pub = session.declare_publisher(k.pattern, congestion_control=block)
         self._error_pub = session.declare_publisher(k.pattern_error, congestion_control=block)
+        self._roster_pub = session.declare_publisher(k.roster, congestion_control=block)
         self._decl = [
-            self._clock_pub, self._pattern_pub, self._error_pub,
+            self._clock_pub, self._pattern_pub, self._error_pub, self._roster_pub,
             session.declare_subscriber(k.pattern_set, inbox.callback),
             session.declare_queryable(k.pattern, self._on_query),
+            session.declare_queryable(k.clock_sync, self._on_sync),
             session.liveliness().declare_subscriber(f"{k.prefix}/tile/*/alive", inbox.callback,
                                                     history=True),
             session.liveliness().declare_token(k.coordinator_alive),
@@ -99,6 +101,18 @@ class Coordinator:
         # runs on a Zenoh thread; replying is non-blocking
         if self.book.active is not None:
             query.reply(self.keys.pattern, self.pattern_message())
+
+    def _on_sync(self, query: Any) -> None:
+        """Answer a timestamped exchange ``{"t1": ...}`` with ``{"t1": ..., "t": array time}``
+        (on a Zenoh thread, at once)."""
+        try:
+            req = codec.decode_map(query.payload.to_bytes()) if query.payload else {}
+        except ParamError:
+            req = {}
+        t1 = req.get("t1")
+        query.reply(self.keys.clock_sync, codec.encode({
+            "t1": t1 if codec.finite(t1) else None, "t": self.array_time(),
+            "epoch": self.epoch}))
 
     async def _clock_task(self, stop: asyncio.Event) -> None:
         period = 1.0 / self.config.clock_hz
@@ -110,6 +124,7 @@ class Coordinator:
                 # reconnected or late tiles get the pattern without having to ask
                 republish += 1.0
                 self._put_pattern()
+                self._put_roster()
             self._clock_pub.put(self.clock_message())
             nxt += period
             if nxt < self.clock():
@@ -181,3 +196,12 @@ class Coordinator:
         else:
             self.tiles_up.discard(tile)
             log.warning("tile %s down", tile)
+        self._put_roster(event=f"tile {tile} {'up' if kind == 'put' else 'down'}")
+
+    def _put_roster(self, event: str = "") -> None:
+        """Publish which tiles are up (``<prefix>/coordinator/roster``)."""
+        if getattr(self, "_roster_pub", None) is None:
+            return
+        self._roster_pub.put(codec.encode({
+            "up": sorted(self.tiles_up, key=lambda x: (len(x), x)), "event": event,
+            "t": self.array_time()}))

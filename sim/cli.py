@@ -17,6 +17,11 @@ from tilenode.cli_util import run_cli
 SUBCOMMANDS = [
     "sim.cmd_runtime",
     "sim.cmd_analysis",
+    "sim.cmd_objects",
+    "sim.cmd_recording",
+    "sim.cmd_view",
+    "sim.cmd_topics",
+    "sim.cmd_foxglove",
 ]
 
 

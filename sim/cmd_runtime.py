@@ -22,6 +22,31 @@ def register(sub: argparse._SubParsersAction) -> None:
     dp.add_argument("--change", default='{"preset": "B"}',
                     help="JSON update put on <prefix>/pattern/set half-way")
     dp.set_defaults(func=_demo)
+    rp = sub.add_parser("router", help="run a plain Zenoh router (e.g. one per host)")
+    rp.add_argument("--listen", action="append", required=True, metavar="ENDPOINT")
+    rp.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                    help="other routers to connect to")
+    rp.add_argument("--zenoh-config", default=None, metavar="FILE")
+    rp.set_defaults(func=_router)
+
+
+def _router(args: argparse.Namespace) -> int:
+    """Serve as a Zenoh router until SIGINT/SIGTERM."""
+    from tilenode.cli_util import run_async
+    from tilenode.zconfig import ZenohOptions
+    from tilenode.zsession import close_session, open_session
+
+    opts = ZenohOptions(mode="router", connect=tuple(args.connect), listen=tuple(args.listen),
+                        config_file=args.zenoh_config)
+
+    async def main(stop):
+        session = await open_session(opts, stop)
+        print(f"router listening on {', '.join(args.listen)}", flush=True)
+        await stop.wait()
+        await close_session(session)
+        return 0
+
+    return run_async(main)
 
 
 def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
@@ -34,6 +59,14 @@ def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
     p.add_argument("--prefix", default="dms")
     p.add_argument("--no-arm", action="store_true", help="do not arm the tiles at start")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
+    p.add_argument("--agents-per-process", type=int, default=1, metavar="N",
+                   help="host N simulated agents per process (default 1: one process each)")
+    p.add_argument("--heartbeat-timeout", type=float, default=0.5,
+                   help="s of neighbour silence before a simulated tile holds (default 0.5: a "
+                        "busy desktop can stall a process longer than the 0.12 s used for "
+                        "real tiles)")
+    p.add_argument("--record", metavar="FILE.mcap",
+                   help="record every <prefix>/** message of the run into an MCAP file")
 
 
 def _config(args: argparse.Namespace):
@@ -43,9 +76,18 @@ def _config(args: argparse.Namespace):
     arrayspec.uniform(args.spacing, args.material, args.grid)  # validates, raises ParamError
     if args.duration is not None and not 0 < args.duration <= 86400:
         raise ParamError("duration", args.duration, "0 < duration <= 86400 s")
+    if not 1 <= args.agents_per_process <= 1000:
+        raise ParamError("agents-per-process", args.agents_per_process, "1..1000")
+    if not 0.02 <= args.heartbeat_timeout <= 60:
+        raise ParamError("heartbeat-timeout", args.heartbeat_timeout, "0.02..60 s")
     return SpawnConfig(grid=args.grid, pattern=args.pattern, spacing=args.spacing,
                        material=args.material, rate=args.rate, port=args.port,
-                       prefix=args.prefix, arm=not args.no_arm)
+                       prefix=args.prefix, arm=not args.no_arm,
+                       # simulated tiles on a shared desktop: stalls are the desktop's, not a
+                       # frozen tile's (real tiles keep 0.12 s and 5 overruns)
+                       tile_args=("--neighbour-timeout", str(args.heartbeat_timeout),
+                                  "--overrun-limit", "50"),
+                       agents_per_process=args.agents_per_process)
 
 
 def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
@@ -57,6 +99,8 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
         raise ParamError("pattern", args.pattern, "one of " + ", ".join(PRESETS) +
                          " or a JSON update")
     cfg = _config(args)
+    if args.record and not args.record.lower().endswith(".mcap"):
+        raise ParamError("record", args.record, "a path ending in .mcap")
     tty = sys.stdout.isatty()
     procs = ArrayProcesses(cfg)
     print(f"spawning coordinator on {procs.endpoint} and {len(procs.tiles)} tiles "
@@ -66,7 +110,8 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
     start = time.monotonic()
     changed = False
     try:
-        with procs, Monitor(procs.endpoint, cfg.prefix) as mon:
+        with procs, _recording(args.record, procs.endpoint, cfg.prefix), \
+                Monitor(procs.endpoint, cfg.prefix) as mon:
             last_print = 0.0
             while args.duration is None or time.monotonic() - start < args.duration:
                 time.sleep(0.1)
@@ -116,6 +161,18 @@ def _run(args: argparse.Namespace, change: dict[str, Any] | None) -> int:
         print(f"  exit codes: {codes}")
     clean = all(c == 0 for c in codes.values())
     return 0 if clean and len(final) == len(procs.tiles) else 1
+
+
+def _recording(path: str | None, endpoint: str, prefix: str) -> Any:
+    """A :class:`sim.tooling.recorder.BackgroundRecorder` on ``endpoint``, or a no-op."""
+    import contextlib
+
+    if not path:
+        return contextlib.nullcontext()
+    from sim.tooling.recorder import BackgroundRecorder
+    from tilenode.zconfig import ZenohOptions
+
+    return BackgroundRecorder(ZenohOptions(connect=(endpoint,), prefix=prefix), path)
 
 
 def _spawn(args: argparse.Namespace) -> int:

@@ -67,7 +67,10 @@ class InvariantChecker:
                 prev = None  # a revived tile starts fresh
             where = f"tile {tid} t={bus.now:.3f} mode={c.mode} reason={c.reason!r}"
             meas = b.model.theta
-            rest_step = c.mode == HOLD and (c.resting or (prev is not None and prev.rest))
+            # the last step of a ramp to rest (possibly its only one, for a tile already at
+            # rest) is sent with resting already False and "(at rest)" in the reason
+            rest_step = c.mode == HOLD and (c.resting or (prev is not None and prev.rest) or (
+                b.commanded and c.reason.endswith("(at rest)")))
             sent = b.sent if b.commanded else None
             if sent is not None:
                 assert np.all(sent >= g.theta_min - EPS) and np.all(sent <= g.theta_max + EPS), \

@@ -25,7 +25,8 @@ put at time t is delivered at the first step after t (plus an injected
 
 Not modelled: network delay or loss unless injected (``delay``, ``drop``),
 Zenoh's threads and congestion control, inbox overflow, the asyncio
-scheduler (deadlines, overruns, lateness stay 0), process start-up time,
+scheduler (deadlines, overruns, lateness stay 0), the agents' timestamped clock exchange
+(``clock_sync`` queries: offsets come from the clock messages alone), process start-up time,
 different tick phases between tiles, and clock-rate drift between hosts.
 """
 

@@ -134,7 +134,7 @@ def test_pattern_set_is_applied_or_rejected_cleanly(coordinator, payload: bytes)
 def _bus(arm: bool) -> tuple[VirtualBus, InvariantChecker]:
     bus = VirtualBus(SPEC, initial=INITIAL, seed=5)
     chk = InvariantChecker()
-    bus.run(15, chk)
+    bus.run(40, chk)  # arming needs a steady heartbeat for agent.STEADY = 0.3 s
     if arm:
         bus.arm()
         bus.run(120, chk)

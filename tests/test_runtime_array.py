@@ -28,7 +28,7 @@ def array():
     # machine can stall a process for longer than the default 0.12 s heartbeat timeout
     # and a longer apply_at lead, so a pattern message delayed by the load still arrives in time
     procs = ArrayProcesses(SpawnConfig(grid="2x5", pattern=INITIAL, tile_args=(
-        "--neighbour-timeout", "1.0", "--clock-timeout", "1.0"),
+        "--neighbour-timeout", "1.0", "--clock-timeout", "1.0", "--overrun-limit", "100"),
         coordinator_args=("--lead", "0.3")))
     procs.start()
     try:
@@ -52,7 +52,7 @@ def test_put_f_s_applies_on_every_tile_at_apply_at_in_phase(array) -> None:
     v0 = max(s["version"] for s in mon.snapshot().values())
     mon.put(mon.keys.pattern_set, json.dumps({"f_s": 0.5}).encode())
     assert _wait_version(mon, v0 + 1), mon.errors
-    assert mon.wait_for(lambda m: all(s["t"] > m.patterns[-1]["apply_at"] + 1.5
+    assert mon.wait_for(lambda m: all(s["t"] > m.patterns[-1]["apply_at"] + 3.0
                                       for s in m.latest.values()), 10)
     version, apply_at, pattern = _pattern(mon.patterns[-1])
     assert version == v0 + 1 and pattern.f_s == 0.5
@@ -70,7 +70,8 @@ def test_put_f_s_applies_on_every_tile_at_apply_at_in_phase(array) -> None:
         k = phase_index(tuple(states[-1]["index"]), pattern.delta)
         settled = [s for s in states if s["version"] == version and s["t"] > apply_at + 1.1
                    and s["mode"] == "active"]
-        assert len(settled) > 20, tid
+        later = [s for s in states if s["t"] > apply_at + 1.1]
+        assert len(settled) > 20, (tid, len(later), {(s["mode"], s["reason"]) for s in later})
         cmd = np.array([s["cmd"] for s in settled])
         expect = pattern.pose(np.array([s["t"] for s in settled]), k)
         err = np.abs(cmd - expect).max(axis=-1)

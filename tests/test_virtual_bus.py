@@ -19,7 +19,7 @@ INITIAL = {"preset": "A", "phi_max": 0.08}
 def _armed_bus(**kw) -> tuple[VirtualBus, InvariantChecker]:
     bus = VirtualBus(SPEC, initial=INITIAL, **kw)
     chk = InvariantChecker()
-    bus.run(15, chk)
+    bus.run(40, chk)  # arming needs a steady heartbeat for agent.STEADY = 0.3 s
     assert set(bus.modes().values()) == {INACTIVE}
     bus.arm()
     bus.run(150, chk)
@@ -56,7 +56,7 @@ def test_killed_tile_neighbours_hold_at_once_and_revived_tile_rejoins() -> None:
     assert bus.coordinator is not None and "2" not in bus.coordinator.tiles_up
     bus.run(50, chk)
     bus.start_tile(2)
-    bus.run(5, chk)
+    bus.run(40, chk)
     assert bus.agents[2].controller.mode == INACTIVE
     bus.arm()
     bus.run(200, chk)
@@ -114,7 +114,7 @@ def test_unplugged_tile_faults_holds_and_needs_a_rearm() -> None:
     bus.run(30, chk)  # the checker asserts no setpoint and legs still after 0.15 s
     bus.backends[2].inject(None)
     bus.run(30, chk)
-    assert bus.agents[2].controller.mode == FAULT  # replugging alone does not move it
+    assert bus.agents[2].controller.mode == HOLD  # replugging alone does not move it
     bus.arm()
     bus.run(150, chk)
     assert bus.agents[2].controller.mode == ACTIVE

@@ -52,7 +52,7 @@ class ArrayMachine(RuleBasedStateMachine):
         self.bus = VirtualBus(SPEC, initial=INITIAL, seed=1, motor=MotorConfig(substep=0.002))
         self.check = InvariantChecker()
         self.armed_since_restart = True
-        self.bus.run(15, self._each)
+        self.bus.run(40, self._each)
 
     def _each(self, bus: VirtualBus) -> None:
         self.check(bus)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from tilenode.backends.serial_util import add_serial_arguments
 from tilenode.cli_util import (
     CliError,
     add_array_args,
@@ -21,16 +22,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--id", type=int, required=True, help="tile id (unique in the array)")
     p.add_argument("--index", required=True, help="grid index I,J (i east, j north)")
     p.add_argument("--backend", default="sim", choices=("sim", "serial"))
-    p.add_argument("--port", default="auto", help="serial port path, or auto")
-    p.add_argument("--serial-number", default=None, help="USB serial number (with --port auto)")
-    p.add_argument("--vid-pid", default=None, help="USB VID:PID (with --port auto)")
     p.add_argument("--rate", type=float, default=100.0, help="control tick rate in Hz")
     p.add_argument("--arm", action="store_true", help="arm by itself once ready")
     p.add_argument("--neighbour-timeout", type=float, default=0.12,
                    help="s without a heartbeat before a neighbour is declared lost")
+    p.add_argument("--overrun-limit", type=int, default=5,
+                   help="consecutive control-loop overruns (a tick a whole period late) "
+                        "that put the tile in hold")
     p.add_argument("--clock-timeout", type=float, default=0.3,
                    help="s without a clock message before the coordinator is declared lost")
     p.add_argument("--log-level", default="WARNING")
+    t = p.add_argument_group("fault injection (tests only)")
+    t.add_argument("--test-stall", default=None, metavar="AT:SECONDS[:COUNT[:EVERY]]",
+                   help="block the control loop for SECONDS, COUNT times, from AT s")
+    t.add_argument("--test-clock-offset", type=float, default=0.0, metavar="S",
+                   help="add S seconds to this agent's monotonic clock")
+    t.add_argument("--test-clock-drift", type=float, default=0.0, metavar="PPM",
+                   help="make this agent's clock run fast by PPM parts per million")
+    add_serial_arguments(p)
     add_array_args(p)
     add_zenoh_args(p)
     p.set_defaults(func=_run)
@@ -47,16 +56,40 @@ def make_config(args: argparse.Namespace):  # -> AgentConfig
         raise CliError(f"--rate={args.rate} is not allowed: 1 <= rate <= 1000 Hz")
     if not 0 <= args.id < 2**31:
         raise CliError(f"--id={args.id} is not allowed: 0 <= id < 2^31")
+    if not 1 <= args.overrun_limit <= 10_000:
+        raise CliError(f"--overrun-limit={args.overrun_limit} is not allowed: 1..10000")
     for name in ("neighbour_timeout", "clock_timeout"):
         v = getattr(args, name)
         if not 0.01 <= v <= 60:
             raise CliError(f"--{name.replace('_', '-')}={v} is not allowed: 0.01..60 s")
     return AgentConfig(
+        faults=_faults(args),
         tile_id=args.id, index=parse_index(args.index), array=array_from_args(args),
         zenoh=options_from_args(args), control=ControlConfig(rate_hz=args.rate),
         clock=ClockConfig(timeout=args.clock_timeout), auto_arm=args.arm,
-        neighbour_timeout=args.neighbour_timeout,
+        neighbour_timeout=args.neighbour_timeout, overrun_limit=args.overrun_limit,
     )
+
+
+def _faults(args: argparse.Namespace):  # -> FaultInjection
+    from tilenode.agent import FaultInjection
+
+    stall: dict[str, float] = {}
+    if args.test_stall:
+        try:
+            parts = [float(x) for x in args.test_stall.split(":")]
+        except ValueError:
+            raise CliError(f"--test-stall={args.test_stall!r}: use AT:SECONDS[:COUNT[:EVERY]]") \
+                from None
+        if not 1 < len(parts) <= 4 or not all(0 <= x <= 3600 for x in parts):
+            raise CliError(f"--test-stall={args.test_stall!r}: AT:SECONDS[:COUNT[:EVERY]]")
+        keys = ("stall_at", "stall", "stall_count", "stall_every")
+        stall = dict(zip(keys, parts, strict=False))
+        stall["stall_count"] = int(stall.get("stall_count", 1))
+    if abs(args.test_clock_offset) > 1e6 or abs(args.test_clock_drift) > 1e5:
+        raise CliError("--test-clock-offset must be within ±1e6 s, --test-clock-drift ±1e5 ppm")
+    return FaultInjection(clock_offset=args.test_clock_offset,
+                          clock_drift=args.test_clock_drift, **stall)
 
 
 def make_backend(args: argparse.Namespace, config):  # -> Backend
@@ -68,9 +101,10 @@ def make_backend(args: argparse.Namespace, config):  # -> Backend
         theta0, _ = kinematics.inverse(list(config.control.rest), config.geometry)
         return backends.create("sim", geometry=config.geometry, theta0=theta0,
                                clock=time.monotonic)
-    return backends.create("serial", geometry=config.geometry, port=args.port,
-                           serial_number=args.serial_number, vid_pid=args.vid_pid,
-                           tile_id=args.id)
+    from tilenode.backends.serial_util import serial_options
+
+    return backends.create("serial", geometry=config.geometry, tile_id=args.id,
+                           **serial_options(args))
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -17,12 +17,14 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class ClockConfig:
-    """Window (number of messages), slew rate (s of offset per s) and step limit (s)."""
+    """Window (number of messages), slew rate (s of offset per s), step limit (s), clock
+    timeout (s) and settling time (s)."""
 
     window: int = 40
     slew: float = 0.005
     step_limit: float = 0.25
     timeout: float = 0.3
+    settle: float = 1.0  # s after the first message during which corrections apply at once
 
 
 class ClockSync:
@@ -39,6 +41,9 @@ class ClockSync:
         self.epoch: int | None = None
         self.jumps = 0
         self._disagree = 0
+        self._settle_until = float("-inf")
+        self._exchanges: collections.deque[tuple[float, float, float]] = collections.deque(
+            maxlen=16)
 
     @property
     def synced(self) -> bool:
@@ -51,6 +56,7 @@ class ClockSync:
         """
         if epoch is not None and epoch != self.epoch:
             self._samples.clear()
+            self._exchanges.clear()
             self.epoch = epoch
             if self.offset is not None and abs((array_time - received) - self.offset) > \
                     self.config.step_limit:
@@ -71,11 +77,50 @@ class ClockSync:
         if self.offset is None:
             self.offset = max(r for _, r in self._samples)
             self._last_update = received
+            self._settle_until = received + self.config.settle
         return True
 
+    def observe_exchange(self, sent: float, array_time: float, received: float) -> None:
+        """A timestamped round trip: request sent at local ``sent``, answered with the
+        coordinator's ``array_time``, reply received at local ``received`` (s).
+
+        Its offset estimate is ``array_time − (sent + received)/2`` with an error of at
+        most half the round trip; the exchange with the shortest round trip wins.
+        """
+        rtt = received - sent
+        if not (0.0 <= rtt < 1.0):
+            return
+        if self._exchanges and self._exchanges[-1][2] > received:
+            self._exchanges.clear()  # our clock went backwards: start again
+        self._exchanges.append((rtt, array_time - 0.5 * (sent + received), received))
+
+    def _recent_exchanges(self) -> list[tuple[float, float, float]]:
+        if not self._exchanges:
+            return []
+        newest = self._exchanges[-1][2]
+        return [e for e in self._exchanges if newest - e[2] < 4.0]
+
+    def bounds(self) -> tuple[float | None, float | None]:
+        """(lower, upper) bounds (s) on the true offset from every recent message.
+
+        A one-way message sent at array time t and received at m proves
+        offset ≥ t − m; an exchange (sent s, answered t, received m) proves
+        t − m ≤ offset ≤ t − s.
+        """
+        lows = [r for _, r in self._samples]
+        ups = []
+        for rtt, est, _ in self._recent_exchanges():
+            lows.append(est - 0.5 * rtt)
+            ups.append(est + 0.5 * rtt)
+        return (max(lows) if lows else None), (min(ups) if ups else None)
+
     def estimate(self) -> float | None:
-        """Current window estimate (s): the max of t − m over the window."""
-        return max((r for _, r in self._samples), default=None)
+        """Current estimate (s): the tightest lower bound (messages are never early, and the
+        least-delayed one is nearly undelayed), kept below the exchanges' upper bound."""
+        low, up = self.bounds()
+        if low is None:
+            return up
+        return low if up is None else min(low, up)
 
     def advance(self, now: float) -> float | None:
         """Slew the applied offset towards the estimate up to ``now``; returns the offset."""
@@ -84,16 +129,19 @@ class ClockSync:
             return self.offset
         dt = max(0.0, now - (self._last_update or now))
         self._last_update = now
+        if now < self._settle_until:  # just synced, not yet moving: take the estimate as is
+            self.offset = est
+            return self.offset
         limit = self.config.slew * dt
         self.offset += max(-limit, min(limit, est - self.offset))
         return self.offset
 
     def uncertainty(self) -> float:
-        """Spread (s) between the best and the median sample in the window."""
-        vals = sorted(r for _, r in self._samples)
-        if len(vals) < 2:
+        """Width (s) of the interval the offset is known to lie in (inf without exchanges)."""
+        low, up = self.bounds()
+        if low is None or up is None:
             return float("inf")
-        return vals[-1] - vals[len(vals) // 2]
+        return max(0.0, up - low)
 
     def stale(self, now: float) -> bool:
         """True when no clock message arrived within ``timeout`` s."""

@@ -4,6 +4,7 @@
 key                             what
 ==============================  =========================================================
 ``dms/clock``                   coordinator → all: array time, at a steady rate
+``dms/clock/sync``              queryable of the coordinator: timestamped clock exchanges
 ``dms/pattern``                 the active pattern (put on change; also a queryable)
 ``dms/pattern/set``             anyone → coordinator: partial update (JSON or msgpack map)
 ``dms/pattern/error``           coordinator → anyone: a rejected update, with the reason
@@ -11,6 +12,7 @@ key                             what
 ``dms/tile/<id>/cmd``           anyone → one tile, addressed by id
 ``dms/tile/<id>/alive``         liveliness token of a tile
 ``dms/coordinator/alive``       liveliness token of the coordinator
+``dms/coordinator/roster``      coordinator → all: tiles up (on every change, and once a second)
 ``dms/link/<i>/<j>/<D>``        tile (i, j)'s port D ∈ {N, E, S, W}: what it tells that neighbour
 ``dms/link/<i>/<j>/alive``      liveliness token of the tile at (i, j), watched by its neighbours
 ``dms/arm``                     anyone → all: ``{"arm": true|false}`` (re-arm after hold/fault)
@@ -41,6 +43,10 @@ class Keys:
         return f"{self.prefix}/clock"
 
     @property
+    def clock_sync(self) -> str:
+        return f"{self.prefix}/clock/sync"
+
+    @property
     def pattern(self) -> str:
         return f"{self.prefix}/pattern"
 
@@ -55,6 +61,10 @@ class Keys:
     @property
     def arm(self) -> str:
         return f"{self.prefix}/arm"
+
+    @property
+    def roster(self) -> str:
+        return f"{self.prefix}/coordinator/roster"
 
     @property
     def coordinator_alive(self) -> str:
