@@ -24,7 +24,7 @@ class ClockConfig:
     slew: float = 0.005
     step_limit: float = 0.25
     timeout: float = 0.3
-    settle: float = 1.0  # s after the first message during which corrections apply at once
+    settle: float = 0.3  # s after the first message during which corrections apply at once
 
 
 class ClockSync:
