@@ -35,7 +35,7 @@ class PatternBook:
     """
 
     def __init__(self, array: ArraySpec, geometry: TileGeometry = DEFAULT_GEOMETRY,
-                 lead: float = 0.08, rows_hint: int = 3) -> None:
+                 lead: float = 0.05, rows_hint: int = 3) -> None:
         self.array = array
         self.geometry = geometry
         self.lead = lead
@@ -49,7 +49,11 @@ class PatternBook:
         if not links:
             links = analysis.chain_links(self.array.spacing, self.rows_hint, delta,
                                          self.array.material)
-        return links
+        # links with the same phase indices, offset and material need the same L_min
+        unique: dict[tuple, analysis.Link] = {}
+        for ln in links:
+            unique.setdefault((ln.k_a, ln.k_b, ln.offset, ln.material), ln)
+        return list(unique.values())
 
     def planned_phi(self, preset: str, delta: float = 0.0) -> float:
         """φ_max (rad) the planner allows for preset A/B on this array (cached)."""

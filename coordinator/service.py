@@ -152,6 +152,7 @@ class Coordinator:
 
     def handle_set(self, payload: bytes) -> bool:
         """Validate and apply one ``pattern/set`` payload; publish the result. Never raises."""
+        t0 = time.monotonic()
         try:
             update = codec.decode_map(payload)
             v = self.book.propose(update, self.array_time)
@@ -169,7 +170,8 @@ class Coordinator:
                 "version": self.book.active.version if self.book.active else 0}))
             return False
         self.book.commit(v)
-        log.info("pattern v%d at t=%.3f: %s", v.version, v.apply_at, v.to_dict())
+        log.info("pattern v%d at t=%.3f (validated in %.1f ms): %s", v.version, v.apply_at,
+                 1e3 * (time.monotonic() - t0), v.to_dict())
         self._put_pattern()
         return True
 
