@@ -82,37 +82,42 @@ class MotorModel:
 
     def step(self, dt: float) -> None:
         """Advance the model by ``dt`` seconds in inner-loop substeps."""
-        cfg = self.config
-        g = self.geometry
+        # plain floats per leg: for three legs numpy's per-call cost is most of the time
+        cfg, g = self.config, self.geometry
+        th, sp, tg = list(self.theta), list(self.speed), list(self.target)
+        pi, vi = list(self._pos_i), list(self._vel_i)
+        vmax, amax = cfg.max_speed, cfg.max_accel
         remaining = dt
         while remaining > 1e-12:
             h = min(cfg.substep, remaining)
             remaining -= h
             self._since_setpoint += h
-            if self.holding or self.watchdog_tripped:
-                v_set = np.zeros(3)
-                if self._pos_i.any() or not self._stopping:
+            stop = self.holding or self._since_setpoint > cfg.watchdog
+            if stop:
+                if any(pi) or not self._stopping:
                     # entering a stop: the integrators belong to the old setpoint
-                    self._pos_i[:] = 0.0
-                    self._vel_i[:] = 0.0
+                    pi, vi = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
                     self._stopping = True
             else:
                 self._stopping = False
-                err = self.target - self.theta
-                self._pos_i += err * h
-                v_set = np.clip(cfg.pos_kp * err + cfg.pos_ki * self._pos_i,
-                                -cfg.max_speed, cfg.max_speed)
-            verr = v_set - self.speed
-            # conditional integration (anti-windup): integrate only while not saturated
-            trial = self._vel_i + verr * h
-            raw = cfg.vel_kp * verr + cfg.vel_ki * trial
-            self._vel_i = np.where(np.abs(raw) < cfg.max_accel, trial, self._vel_i)
-            acc = np.clip(cfg.vel_kp * verr + cfg.vel_ki * self._vel_i,
-                          -cfg.max_accel, cfg.max_accel)
-            self.speed = np.clip(self.speed + acc * h, -cfg.max_speed, cfg.max_speed)
-            self.theta = self.theta + self.speed * h
-            low = self.theta < g.theta_min
-            high = self.theta > g.theta_max
-            if low.any() or high.any():
-                self.theta = np.clip(self.theta, g.theta_min, g.theta_max)
-                self.speed = np.where(low | high, 0.0, self.speed)
+            for i in range(3):
+                if stop:
+                    v_set = 0.0
+                else:
+                    err = tg[i] - th[i]
+                    pi[i] += err * h
+                    v_set = min(vmax, max(-vmax, cfg.pos_kp * err + cfg.pos_ki * pi[i]))
+                verr = v_set - sp[i]
+                # conditional integration (anti-windup): integrate only while not saturated
+                trial = vi[i] + verr * h
+                if abs(cfg.vel_kp * verr + cfg.vel_ki * trial) < amax:
+                    vi[i] = trial
+                acc = min(amax, max(-amax, cfg.vel_kp * verr + cfg.vel_ki * vi[i]))
+                sp[i] = min(vmax, max(-vmax, sp[i] + acc * h))
+                th[i] += sp[i] * h
+                if th[i] < g.theta_min:
+                    th[i], sp[i] = g.theta_min, 0.0
+                elif th[i] > g.theta_max:
+                    th[i], sp[i] = g.theta_max, 0.0
+        self.theta, self.speed = np.array(th), np.array(sp)
+        self._pos_i, self._vel_i = np.array(pi), np.array(vi)
