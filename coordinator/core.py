@@ -35,7 +35,7 @@ class PatternBook:
     """
 
     def __init__(self, array: ArraySpec, geometry: TileGeometry = DEFAULT_GEOMETRY,
-                 lead: float = 0.05, rows_hint: int = 3) -> None:
+                 lead: float = 0.07, rows_hint: int = 3) -> None:
         self.array = array
         self.geometry = geometry
         self.lead = lead

@@ -18,7 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="initial preset (A, B, S100_240, ...) or a JSON update such as "
                         "'{\"preset\": \"A\", \"phi_max\": 0.1}'")
     p.add_argument("--clock-rate", type=float, default=20.0, help="clock messages per s")
-    p.add_argument("--lead", type=float, default=0.05,
+    p.add_argument("--lead", type=float, default=0.07,
                    help="s between accepting a change and applying it (apply_at)")
     p.add_argument("--log-level", default="INFO")
     add_array_args(p)
