@@ -75,18 +75,18 @@ class Monitor:
                 self.history[tid].append((now, st))
 
     def _on_pattern(self, sample: Any) -> None:
-        try:
-            with self.lock:
-                self.patterns.append(codec.decode_map(sample.payload.to_bytes()))
-        except Exception:
-            return
+        self._append(self.patterns, sample)
 
     def _on_error(self, sample: Any) -> None:
+        self._append(self.errors, sample)
+
+    def _append(self, target: list[dict[str, Any]], sample: Any) -> None:
         try:
-            with self.lock:
-                self.errors.append(codec.decode_map(sample.payload.to_bytes()))
+            msg = codec.decode_map(sample.payload.to_bytes())
         except Exception:
-            return
+            return  # not ours to judge: the monitor only collects what decodes
+        with self.lock:
+            target.append(msg)
 
     def snapshot(self) -> dict[int, dict[str, Any]]:
         with self.lock:

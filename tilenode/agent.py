@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 
 from tilenode import codec
-from tilenode import kinematics as kin
 from tilenode.arrayspec import ArraySpec, Index, LinkSpec
 from tilenode.backends.base import Backend, LegState
 from tilenode.bridge import Inbox, Message
@@ -479,7 +478,7 @@ class Agent:
         self.controller.reason = reason
         leg = self.backend.read()
         self._publish(self.clock(), self.sync.array_time(self.clock()), leg, None,
-                      kin.forward(leg.theta, self.config.geometry))
+                      np.array(forward1(tuple(leg.theta), self.config.geometry)))
 
 
 def _pose(v: Any) -> np.ndarray:
