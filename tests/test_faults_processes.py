@@ -127,6 +127,7 @@ def test_coordinator_death_ramps_to_rest_within_limits_and_waits_for_rearm() -> 
             s["mode"] == "hold" and np.abs(s["speed"]).max() < 1e-4 and "rest" in s["reason"]
             for s in m.latest.values()), 15), {
                 t: (s["mode"], s["reason"], s["speed"]) for t, s in mon.snapshot().items()}
+        ramp_s: dict[int, float] = {}
         for tid in (1, 2, 3):
             st = [s for s in states(mon, tid) if s["mono"] > t_kill]
             active = [s for s in st if s["mode"] == "active"]
@@ -138,11 +139,16 @@ def test_coordinator_death_ramps_to_rest_within_limits_and_waits_for_rearm() -> 
                   f"died; ramp {ramp[-1]['mono'] - ramp[0]['mono']:.2f} s, peak leg speed "
                   f"{v_peak:.3f} rad/s, peak accel {a_peak:.2f} rad/s^2")
             assert 0.15 < grace < 0.5, grace  # a few missed clock messages (20 Hz), not more
-            assert len(ramp) > 10  # the monitor may miss some states (DROP congestion control)
+            # the whole trace was seen (the monitor may miss a few states: DROP congestion
+            # control); a tile that was near rest when the coordinator died ramps briefly
+            seen = [active[-1]["mono"]] * bool(active) + [s["mono"] for s in ramp]
+            assert len(ramp) >= 2 and max(np.diff(seen)) < 0.1, np.diff(seen)
+            ramp_s[tid] = ramp[-1]["mono"] - ramp[0]["mono"]
             # 2 % for the rounding of published monotonic times
             assert v_peak <= cfg.ramp_speed * 1.02 and a_peak <= cfg.ramp_accel * 1.02
             assert abs(end["meas"][1]) < 2e-3 and abs(end["meas"][2] - cfg.rest[2]) < 0.5
             assert min(s["margin"] for s in st if s["margin"] is not None) >= 0.0
+        assert max(ramp_s.values()) > 0.2, ramp_s  # the pattern had the tiles away from rest
         held = {tid: s["theta"] for tid, s in mon.snapshot().items()}
         procs.start_coordinator()
         time.sleep(3.0)

@@ -5,6 +5,8 @@ limits, ramp limits, α ≤ L, nothing moves while not armed), plus: after a coo
 restart no tile is active until re-armed.
 
 ``DMS_FUZZ_EXAMPLES`` scales the number of runs (default 20 runs of up to 20 steps; N/200 runs).
+Failing runs are not shrunk (it can take minutes); use the printed blob with
+``@reproduce_failure`` to replay one.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ import os
 import random
 
 import hypothesis.strategies as st
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, Phase, settings
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
 from sim.invariants import InvariantChecker
@@ -39,7 +41,8 @@ invalid_updates = st.one_of(
     st.fixed_dictionaries({"f_s": st.sampled_from([-1.0, 11.0, math.nan, math.inf])}),
     st.fixed_dictionaries({"kind": st.sampled_from(["wave", "", "states"]),
                            "phi_f": st.floats(1.0, 2.0)}),
-    st.dictionaries(st.text(max_size=6), st.integers(), max_size=3),
+    # msgpack carries 64-bit integers; a bigger one cannot be put by any client
+    st.dictionaries(st.text(max_size=6), st.integers(-(2**63), 2**64 - 1), max_size=3),
 )
 
 
@@ -127,5 +130,7 @@ class ArrayMachine(RuleBasedStateMachine):
 _RUNS = max(20, int(os.environ.get("DMS_FUZZ_EXAMPLES", "0")) // 200)
 ArrayMachine.TestCase.settings = settings(
     max_examples=_RUNS, stateful_step_count=20, deadline=None, derandomize=True,
-    suppress_health_check=[HealthCheck.too_slow], print_blob=True)
+    suppress_health_check=[HealthCheck.too_slow], print_blob=True,
+    # shrinking a 20-step run of six agents can take minutes; the blob reproduces it
+    phases=[Phase.explicit, Phase.reuse, Phase.generate])
 TestArrayMachine = ArrayMachine.TestCase
