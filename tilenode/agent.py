@@ -21,13 +21,13 @@ import numpy as np
 from tilenode import codec
 from tilenode.arrayspec import ArraySpec, Index, LinkSpec
 from tilenode.backends.base import Backend, LegState
-from tilenode.bridge import Inbox, Message
+from tilenode.bridge import Inbox, Message, Polled
 from tilenode.clocksync import ClockConfig, ClockSync
 from tilenode.control import ACTIVE, FAULT, HOLD, ControlConfig, Controller, Neighbour
 from tilenode.errors import ParamError
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.keys import Keys
-from tilenode.kinematics1 import forward1
+from tilenode.kinematics1 import floats3, forward1
 from tilenode.patterns import Versioned
 from tilenode.scheduler import Deadlines
 from tilenode.zconfig import ZenohOptions
@@ -96,6 +96,8 @@ class Agent:
         self._stalls_left = config.faults.stall_count if config.faults.stall > 0 else 0
         self._next_stall = self.clock() + config.faults.stall_at
         self.links: dict[str, LinkSpec] = config.array.links_of(config.index)
+        # the facing port key of each link → its direction (looked up per message)
+        self._facing = {self.keys.facing(config.index, d): d for d in self.links}
         self.expected = set(config.array.links_of(config.index, known_only=True)) if \
             config.array.tiles else set()
         self.controller = Controller(self.links, config.control, config.geometry, config.index)
@@ -125,6 +127,7 @@ class Agent:
         loop = asyncio.get_running_loop()
         inbox = Inbox(loop, clock=self.clock, wake=False)  # drained once per tick
         self._inbox = inbox
+        self._polled = Polled(self.clock)
         await self.backend.open()
         own = session is None
         if own:
@@ -166,7 +169,7 @@ class Agent:
         self._subs = [session.declare_subscriber(key, inbox.callback) for key in (
             k.clock, k.pattern, k.arm, k.tile_cmd(self.config.tile_id))]
         for d in self.links:
-            self._subs.append(session.declare_subscriber(k.facing(idx, d), inbox.callback))
+            self._subs.append(self._polled.declare(session, k.facing(idx, d)))
             nb = self.links[d].neighbour
             self._subs.append(session.liveliness().declare_subscriber(
                 k.link_alive(nb), inbox.callback, history=True))
@@ -186,6 +189,8 @@ class Agent:
             except Exception as e:  # already gone with a lost session
                 log.debug("undeclare: %s", e)
         self._tokens, self._subs, self._pubs = [], [], {}
+        if hasattr(self, "_polled"):
+            self._polled.clear()
 
     async def _loop(self, stop: asyncio.Event, inbox: Inbox) -> None:
         dt = 1.0 / self.config.control.rate_hz
@@ -211,7 +216,10 @@ class Agent:
                     self.controller.enter_hold(f"{overruns} control-loop overruns in a row")
             else:
                 overruns = 0
-            self.step(now, dt, inbox.drain())
+            self.step(now, dt, self._messages(inbox))
+
+    def _messages(self, inbox: Inbox) -> list[Message]:
+        return inbox.drain() + self._polled.drain()
 
     async def _shutdown(self, inbox: Inbox) -> None:
         """Ramp to the level rest pose (bounded time), then stop."""
@@ -224,7 +232,7 @@ class Agent:
         dt = 1.0 / self.config.control.rate_hz
         end = self.clock() + self.config.shutdown_ramp
         while c.resting and self.clock() < end:
-            self.step(self.clock(), dt, inbox.drain())
+            self.step(self.clock(), dt, self._messages(inbox))
             await asyncio.sleep(dt)
         self.backend.hold()
         self._publish_final("stopped")
@@ -242,7 +250,7 @@ class Agent:
         offset = self.sync.advance(now)
         t = None if offset is None else now + offset
         leg = self.backend.read()
-        meas = np.array(forward1(tuple(leg.theta), self.config.geometry))
+        meas = np.array(forward1(floats3(leg.theta), self.config.geometry))
         self._check_health(now, leg)
         if t is None:
             self._publish(now, None, leg, None, meas)
@@ -404,7 +412,7 @@ class Agent:
             self._pubs[d].put(payload)
 
     def _on_link(self, key: str, data: dict[str, Any], received: float) -> None:
-        d = next((d for d in self.links if key == self.keys.facing(self.config.index, d)), None)
+        d = self._facing.get(key)
         if d is None:
             return
         fwd = data.get("fwd")
@@ -438,7 +446,7 @@ class Agent:
 
     # ----- publishing ---------------------------------------------------
     def _share(self, t_next: float, next_pose: np.ndarray, meas: np.ndarray) -> None:
-        if not (np.all(np.isfinite(meas)) and np.all(np.isfinite(next_pose))):
+        if not all(math.isfinite(x) for x in (*_list(meas), *_list(next_pose))):
             return  # pose unknown (device not read yet): neighbours must not rely on us
         self._hb += 1
         payload = codec.encode({
@@ -478,16 +486,18 @@ class Agent:
         self.controller.reason = reason
         leg = self.backend.read()
         self._publish(self.clock(), self.sync.array_time(self.clock()), leg, None,
-                      np.array(forward1(tuple(leg.theta), self.config.geometry)))
+                      np.array(forward1(floats3(leg.theta), self.config.geometry)))
 
 
-def _pose(v: Any) -> np.ndarray:
+def _pose(v: Any) -> tuple[float, float, float]:
     if not (isinstance(v, list) and len(v) == 3 and all(codec.finite(x) for x in v)):
         raise ParamError("pose", v, "[delta, phi, r] finite numbers")
-    return np.asarray(v, float)
+    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _list(a: Any) -> list[float]:
+    if isinstance(a, np.ndarray) and a.dtype == np.float64:
+        return a.ravel().tolist()
     return [float(x) for x in np.asarray(a, float).ravel()]
 
 

@@ -97,3 +97,44 @@ class Inbox:
 
     def __len__(self) -> int:
         return len(self._queue)
+
+
+class Polled:
+    """Subscriptions read once per tick from Zenoh's own ring buffers, with no Python thread.
+
+    For high-rate keys where the latest few samples matter (neighbour links): a callback
+    subscriber wakes a Python thread and takes the GIL for every sample, which at 100 Hz
+    on four links costs more than the tick itself. A sample's ``received`` time is when
+    :meth:`drain` ran (at most one tick late), so keys whose arrival time is a measurement
+    (the clock) stay on :class:`Inbox` callbacks. ``capacity`` samples per key are kept;
+    older ones are dropped by Zenoh.
+    """
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic, capacity: int = 16) -> None:
+        self._clock = clock
+        self._capacity = capacity
+        self._subs: list[Any] = []
+
+    def declare(self, session: Any, key: str) -> Any:
+        """Declare a polled subscriber on ``key``; returns it (undeclare it as usual)."""
+        import zenoh
+
+        sub = session.declare_subscriber(key, zenoh.handlers.RingChannel(self._capacity))
+        self._subs.append(sub)
+        return sub
+
+    def drain(self) -> list[Message]:
+        """Every sample buffered since the last drain, per key oldest first (non-blocking)."""
+        out: list[Message] = []
+        now = self._clock()
+        for sub in self._subs:
+            try:
+                while (s := sub.try_recv()) is not None:
+                    out.append(Message(str(s.key_expr), s.payload.to_bytes(), now))
+            except Exception:  # undeclared with a lost session: nothing to read
+                continue
+        return out
+
+    def clear(self) -> None:
+        """Forget the subscribers (after undeclaring them)."""
+        self._subs = []

@@ -24,24 +24,34 @@ from numpy.typing import NDArray
 
 from tilenode.arrayspec import LinkSpec
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.kinematics1 import alpha1, alpha_corners, corners1, forward1, inverse1, shifted
+from tilenode.kinematics1 import (
+    alpha1,
+    alpha_corners,
+    corners1,
+    floats3,
+    forward1,
+    inverse1,
+    shifted,
+)
 from tilenode.patterns import Versioned, phase_index
 from tilenode.ramps import blend_poses, smoothstep, trapezoid_step
 
 Array = NDArray[np.float64]
 
 def _fk(theta: Array, geometry: TileGeometry) -> Array:
-    return np.array(forward1(tuple(theta), geometry))
+    return np.array(forward1(floats3(theta), geometry))
 
 
 def _ik(pose: Array, geometry: TileGeometry) -> tuple[Array, bool]:
-    theta, ok = inverse1(tuple(pose), geometry)
+    theta, ok = inverse1(floats3(pose), geometry)
     return (np.full(3, np.nan) if theta is None else np.array(theta)), ok
 
 
-def _distinct(poses: Array) -> list[Array]:
+def _distinct(a: tuple[float, float, float], b: tuple[float, float, float],
+              ) -> list[tuple[float, float, float]]:
     """The neighbour's next and current pose, once if they coincide."""
-    return [poses[0]] if float(np.max(np.abs(poses[0] - poses[1]))) < 1e-9 else list(poses)
+    same = abs(a[0] - b[0]) < 1e-9 and abs(a[1] - b[1]) < 1e-9 and abs(a[2] - b[2]) < 1e-9
+    return [a] if same else [a, b]
 
 
 STARTING, INACTIVE, ACTIVE, HOLD, FAULT = "starting", "inactive", "active", "hold", "fault"
@@ -72,8 +82,8 @@ class ControlConfig:
 class Neighbour:
     """What a neighbour last shared: poses (δ, φ, r) and when (local monotonic s)."""
 
-    next_pose: Array
-    pose: Array
+    next_pose: tuple[float, float, float] | Array
+    pose: tuple[float, float, float] | Array
     mode: str
     heard: float
     alive: bool = True
@@ -305,43 +315,38 @@ class Controller:
         dirs = [d for d in neighbours if d in self.links]
         if not dirs:
             return pose, {}, ""
-        # an active neighbour will be at its shared next pose; any other may still be anywhere
-        # between its current pose and that
-        others = np.stack([np.stack([neighbours[d].next_pose, neighbours[d].pose]) for d in dirs])
-        offs = np.array([self.links[d].offset for d in dirs])
-        limit = np.array([self.links[d].material for d in dirs]) + self.config.tolerance
         g = self.geometry
-
-        # each neighbour pose's corners once per tick, shifted into our frame
         e, h = g.plate_edge, g.plate_height
-        theirs = [[shifted(corners1(o, e, h), off) for o in _distinct(oo)]
-                  for oo, off in zip(others, offs, strict=True)]
+        # plain floats: this runs every tick, and numpy scalars make each operation slower
+        # an active neighbour will be at its shared next pose; any other may still be anywhere
+        # between its current pose and that. Their corners once per tick, in our frame.
+        theirs = [[shifted(corners1(o, e, h), self.links[d].offset)
+                   for o in _distinct(floats3(neighbours[d].next_pose),
+                                      floats3(neighbours[d].pose))] for d in dirs]
+        limit = [self.links[d].material + self.config.tolerance + 1e-9 for d in dirs]
 
-        def worst_alpha(cands: Array) -> Array:  # (C, 3) → worst α per link (C, N)
-            out = np.empty((len(cands), len(theirs)))
-            for ci, c in enumerate(cands):
-                mine = corners1(c, e, h)
-                for ni, cs in enumerate(theirs):
-                    out[ci, ni] = max(alpha_corners(mine, cb) for cb in cs)
-            return out
+        def worst_alpha(cand: tuple[float, float, float]) -> list[float]:  # worst α per link
+            mine = corners1(cand, e, h)
+            return [max(alpha_corners(mine, cb) for cb in cs) for cs in theirs]
 
-        first = worst_alpha(pose[None, :])[0]
-        alphas0 = {d: float(first[i]) for i, d in enumerate(dirs)}
-        if np.all(first <= limit + 1e-9):
+        def safe(worst: list[float]) -> bool:
+            return all(a <= lim for a, lim in zip(worst, limit, strict=True))
+
+        first = worst_alpha(floats3(pose))
+        alphas0 = dict(zip(dirs, first, strict=True))
+        if safe(first):
             return pose, alphas0, ""
-        bad = [d for i, d in enumerate(dirs) if first[i] > limit[i]]
+        bad = [d for d, a, lim in zip(dirs, first, limit, strict=True) if a > lim]
         why = f"alpha > L on {','.join(bad)}"
         cands = [np.array([pose[0], pose[1] * s, pose[2]]) for s in self.config.tilt_steps]
         if self.cmd is not None:
             cands.append(self.cmd)
-        worst = worst_alpha(np.stack(cands))
-        ok = np.all(worst <= limit[None, :] + 1e-9, axis=-1)
         for ci, cand in enumerate(cands):
-            if ok[ci]:
+            worst = worst_alpha(floats3(cand))
+            if safe(worst):
                 kind = "holding last safe pose" if ci == len(cands) - 1 and self.cmd is not None \
                     else "tilt reduced"
-                return cand, {d: float(worst[ci, i]) for i, d in enumerate(dirs)}, \
-                    f"{why}: {kind}"
+                return cand, dict(zip(dirs, worst, strict=True)), f"{why}: {kind}"
         return None, alphas0, f"{why}: no safe pose, holding"
 
     def _hold_last(self, t: float, neighbours: dict[str, Neighbour], version: int, why: str,

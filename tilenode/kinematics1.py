@@ -11,12 +11,20 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.kinematics import _LIMIT_TOL
 
 Pose = tuple[float, float, float]
 Vec = tuple[float, float, float]
+
+
+def floats3(v: Any) -> tuple[float, float, float]:
+    """Three numbers (a pose or leg angles) as plain floats: arithmetic on numpy scalars is
+    several times slower, and these feed every per-tick formula."""
+    p = v.tolist() if hasattr(v, "tolist") else v
+    return (float(p[0]), float(p[1]), float(p[2]))
 
 
 @functools.lru_cache(maxsize=16)
@@ -103,14 +111,25 @@ def shifted(corners: list[Vec], offset: tuple[float, float]) -> list[Vec]:
     return [(x + ox, y + oy, z) for x, y, z in corners]
 
 
-def alpha_corners(ca: list[Vec], cb: list[Vec]) -> float:
-    """α (mm) from two plates' corners in one frame (see :func:`alpha1`)."""
-    dist = [[math.dist(p, q) for q in cb] for p in ca]
-    best_sum, best = math.inf, math.inf
+def _flat_matchings() -> tuple[tuple[int, int], ...]:
+    out = []
     for (a0, a1), (b0, b1), swap in _MATCHINGS:
         if swap:
             b0, b1 = b1, b0
-        d1, d2 = dist[a0][b0], dist[a1][b1]
-        if d1 + d2 < best_sum:
-            best_sum, best = d1 + d2, max(d1, d2)
-    return best
+        out.append((a0 * 4 + b0, a1 * 4 + b1))
+    return tuple(out)
+
+
+_FLAT = _flat_matchings()  # (i, j) into the 4 × 4 corner distances, row-major
+
+
+def alpha_corners(ca: list[Vec], cb: list[Vec]) -> float:
+    """α (mm) from two plates' corners in one frame (see :func:`alpha1`)."""
+    dist = math.dist
+    d = [dist(p, q) for p in ca for q in cb]
+    best_sum, bi, bj = math.inf, 0, 0
+    for i, j in _FLAT:
+        s = d[i] + d[j]
+        if s < best_sum:
+            best_sum, bi, bj = s, i, j
+    return max(d[bi], d[bj])

@@ -82,42 +82,53 @@ class MotorModel:
 
     def step(self, dt: float) -> None:
         """Advance the model by ``dt`` seconds in inner-loop substeps."""
-        # plain floats per leg: for three legs numpy's per-call cost is most of the time
+        # plain floats, one leg at a time over a precomputed substep schedule: for three
+        # legs numpy's per-call cost is most of the time, and so is re-deciding per leg
         cfg, g = self.config, self.geometry
-        th, sp, tg = list(self.theta), list(self.speed), list(self.target)
-        pi, vi = list(self._pos_i), list(self._vel_i)
-        vmax, amax = cfg.max_speed, cfg.max_accel
-        remaining = dt
+        schedule: list[tuple[float, bool, bool]] = []  # (h, stop, reset integrators)
+        remaining, since, stopping = dt, self._since_setpoint, self._stopping
         while remaining > 1e-12:
             h = min(cfg.substep, remaining)
             remaining -= h
-            self._since_setpoint += h
-            stop = self.holding or self._since_setpoint > cfg.watchdog
-            if stop:
-                if any(pi) or not self._stopping:
-                    # entering a stop: the integrators belong to the old setpoint
-                    pi, vi = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-                    self._stopping = True
-            else:
-                self._stopping = False
-            for i in range(3):
+            since += h
+            stop = self.holding or since > cfg.watchdog
+            # entering a stop: the integrators belong to the old setpoint
+            schedule.append((h, stop, stop and not stopping))
+            stopping = stop
+        self._since_setpoint, self._stopping = since, stopping
+        vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
+        pkp, pki, vkp, vki = cfg.pos_kp, cfg.pos_ki, cfg.vel_kp, cfg.vel_ki
+        th_out, sp_out, pi_out, vi_out = [], [], [], []
+        for th, sp, tg, pi, vi in zip(self.theta.tolist(), self.speed.tolist(),
+                                      self.target.tolist(), self._pos_i.tolist(),
+                                      self._vel_i.tolist(), strict=True):
+            for h, stop, reset in schedule:
+                if reset:
+                    pi = vi = 0.0
                 if stop:
                     v_set = 0.0
                 else:
-                    err = tg[i] - th[i]
-                    pi[i] += err * h
-                    v_set = min(vmax, max(-vmax, cfg.pos_kp * err + cfg.pos_ki * pi[i]))
-                verr = v_set - sp[i]
+                    err = tg - th
+                    pi += err * h
+                    v_set = pkp * err + pki * pi
+                    v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
+                verr = v_set - sp
                 # conditional integration (anti-windup): integrate only while not saturated
-                trial = vi[i] + verr * h
-                if abs(cfg.vel_kp * verr + cfg.vel_ki * trial) < amax:
-                    vi[i] = trial
-                acc = min(amax, max(-amax, cfg.vel_kp * verr + cfg.vel_ki * vi[i]))
-                sp[i] = min(vmax, max(-vmax, sp[i] + acc * h))
-                th[i] += sp[i] * h
-                if th[i] < g.theta_min:
-                    th[i], sp[i] = g.theta_min, 0.0
-                elif th[i] > g.theta_max:
-                    th[i], sp[i] = g.theta_max, 0.0
-        self.theta, self.speed = np.array(th), np.array(sp)
-        self._pos_i, self._vel_i = np.array(pi), np.array(vi)
+                trial = vi + verr * h
+                if abs(vkp * verr + vki * trial) < amax:
+                    vi = trial
+                acc = vkp * verr + vki * vi
+                acc = amax if acc > amax else -amax if acc < -amax else acc
+                sp += acc * h
+                sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
+                th += sp * h
+                if th < lo:
+                    th, sp = lo, 0.0
+                elif th > hi:
+                    th, sp = hi, 0.0
+            th_out.append(th)
+            sp_out.append(sp)
+            pi_out.append(pi)
+            vi_out.append(vi)
+        self.theta, self.speed = np.array(th_out), np.array(sp_out)
+        self._pos_i, self._vel_i = np.array(pi_out), np.array(vi_out)
