@@ -17,6 +17,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -49,6 +51,35 @@ def machine_cpu() -> tuple[float, float]:
     return sum(vals) - idle, sum(vals)
 
 
+_SLEEPER = """
+import sys, time
+rate, n = float(sys.argv[1]), int(sys.argv[2])
+dt, out = 1.0 / rate, []
+nxt = time.monotonic()
+end = nxt + n * dt
+while nxt < end:
+    nxt += dt
+    time.sleep(max(0.0, nxt - time.monotonic()))
+    now = time.monotonic()
+    out.append(now - nxt)
+    while nxt + dt < now:  # skip missed deadlines, as the agents do
+        nxt += dt
+print(" ".join(f"{x:.6f}" for x in out))
+"""
+
+
+def floor_process(rate: float, seconds: float) -> subprocess.Popen:
+    """A process that only ticks at ``rate`` Hz and reports its lateness: the machine's own
+    scheduling floor (virtual machines stall whole vCPUs now and then), measured alongside."""
+    return subprocess.Popen([sys.executable, "-c", _SLEEPER, str(rate), str(int(rate * seconds))],
+                            stdout=subprocess.PIPE, text=True)
+
+
+def floor_lateness(proc: subprocess.Popen) -> np.ndarray:
+    out, _ = proc.communicate(timeout=600)
+    return np.array([float(x) for x in out.split()])
+
+
 def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1) -> dict:
     """Run an array, change the pattern half-way, return the figures (see module doc)."""
     initial = json.dumps({"preset": "A", "phi_max": 0.08})
@@ -68,6 +99,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
             cpu0 = {pid: cpu_seconds(pid) for pid in pids}
             m0 = machine_cpu()
             w0 = time.monotonic()
+            floor = floor_process(rate, duration)
             with mon.lock:
                 for h in mon.history.values():
                     h.clear()
@@ -85,10 +117,16 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
                 hist = {tid: [s for _, s in h] for tid, h in mon.history.items()}
                 pattern = mon.patterns[-1]
                 pattern = next(p for p in mon.patterns if p["version"] == v0 + 1)
+            floor_late = floor_lateness(floor)
     finally:
         codes = procs.stop()
 
     late = np.array([s["lateness"] for h in hist.values() for s in h if s["t"] is not None])
+    # the coordinator validating the change takes CPU from the tiles for a moment
+    quiet = np.array([s["lateness"] for h in hist.values() for s in h if s["t"] is not None
+                      and not t_put - 0.1 <= s["mono"] <= t_put + 1.0])
+    worst_at = sorted(((s["lateness"], s["mono"] - t_put) for h in hist.values() for s in h
+                       if s["t"] is not None), reverse=True)[: max(1, len(late) // 100)]
     grid_t = np.arange(w0 + 0.5, w1 - 0.5, 0.02)
     offs = []
     for h in hist.values():
@@ -113,6 +151,10 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
         "cpu_per_process": float(np.mean([100 * (cpu1[p] - cpu0[p]) / elapsed for p in pids])),
         "lateness_p50_ms": 1e3 * float(np.percentile(late, 50)),
         "lateness_p99_ms": 1e3 * float(np.percentile(late, 99)),
+        "floor_p50_ms": 1e3 * float(np.percentile(floor_late, 50)),
+        "floor_p99_ms": 1e3 * float(np.percentile(floor_late, 99)),
+        "lateness_p99_quiet_ms": 1e3 * float(np.percentile(quiet, 99)),
+        "worst_1pct_near_put": float(np.mean([-0.1 <= dt <= 1.0 for _, dt in worst_at])),
         "skew_p50_ms": 1e3 * float(np.percentile(skew, 50)),
         "skew_p99_ms": 1e3 * float(np.percentile(skew, 99)),
         "put_to_apply_ms": 1e3 * put_to_apply,
@@ -141,6 +183,11 @@ def main() -> None:
           f"load avg {r['load']:.2f}")
     print(f"tick lateness      p50 {r['lateness_p50_ms']:6.2f} ms   p99 "
           f"{r['lateness_p99_ms']:6.2f} ms   ({r['ticks_per_s']:.0f} ticks/s)")
+    print(f"  machine floor      p50 {r['floor_p50_ms']:6.2f} ms   p99 {r['floor_p99_ms']:6.2f} ms"
+          "   (a process doing nothing but tick, alongside)")
+    print(f"  away from the change p99 {r['lateness_p99_quiet_ms']:6.2f} ms; "
+          f"{100 * r['worst_1pct_near_put']:.0f} % of the worst 1 % of ticks fell in the 1.1 s "
+          "around the put")
     print(f"phase skew         p50 {r['skew_p50_ms']:6.3f} ms   p99 {r['skew_p99_ms']:6.3f} ms")
     print(f"pattern change     put → apply_at {r['put_to_apply_ms']:6.1f} ms; every tile switched "
           f"at apply_at: {r['all_switched_at_apply']}; spread of first new ticks "

@@ -39,6 +39,8 @@ log = logging.getLogger(__name__)
 STEADY = 0.3
 #: s between timestamped clock exchanges with the coordinator
 SYNC_PERIOD = 0.5
+#: s: asyncio's timers fire on epoll's millisecond grid, up to this much late
+_EPOLL_RESOLUTION = 0.0011
 
 
 @dataclass(frozen=True)
@@ -55,6 +57,9 @@ class AgentConfig:
     auto_arm: bool = False
     neighbour_timeout: float = 0.12  # s without a link message → neighbour lost
     overrun_limit: int = 5  # consecutive overruns (ticks a whole period late) → hold
+    #: tick deadlines at array time (n + tick_phase)·period; None spreads tiles over the
+    #: period by id (golden-ratio steps), so the tiles of one host do not all wake at once
+    tick_phase: float | None = None
     shutdown_ramp: float = 3.0  # s allowed for the ramp to rest on SIGTERM
     faults: FaultInjection = field(default_factory=lambda: FaultInjection())
 
@@ -117,6 +122,13 @@ class Agent:
         self._session: Any = None
         self._pubs: dict[str, Any] = {}
 
+    @property
+    def tick_phase(self) -> float:
+        """Where in the period (fraction in [0, 1)) this tile's ticks fall."""
+        if self.config.tick_phase is not None:
+            return self.config.tick_phase
+        return (self.config.tile_id * 0.6180339887498949) % 1.0
+
     # ----- lifecycle ----------------------------------------------------
     async def run(self, stop: asyncio.Event, session: Any = None) -> int:
         """Run until ``stop`` is set; then ramp to rest, withdraw and close. Returns 0.
@@ -138,7 +150,7 @@ class Agent:
         self._session = session
         try:
             self._declare(session, inbox)
-            await self._loop(stop, inbox)
+            await self._loop(stop, inbox, precise=own)
             await self._shutdown(inbox)
         finally:
             self._undeclare()
@@ -192,16 +204,23 @@ class Agent:
         if hasattr(self, "_polled"):
             self._polled.clear()
 
-    async def _loop(self, stop: asyncio.Event, inbox: Inbox) -> None:
+    async def _loop(self, stop: asyncio.Event, inbox: Inbox, precise: bool = False) -> None:
         dt = 1.0 / self.config.control.rate_hz
-        sched = Deadlines(dt, self.clock())
+        sched = Deadlines(dt, self.clock(), self.tick_phase)
         overruns = 0
+        # asyncio wakes timers on whole milliseconds (epoll), up to 1 ms late; an agent
+        # alone in its process sleeps the last stretch precisely (nothing else waits on
+        # its loop), agents sharing a loop must not block each other
+        coarse = _EPOLL_RESOLUTION if precise else 0.0
         while not stop.is_set():
             deadline = sched.next_deadline(self.clock(), self.sync.offset)
             self._deadline = deadline
             wait = deadline - self.clock()
             if wait > 0:
-                await asyncio.sleep(wait)  # stop is seen within one tick
+                await asyncio.sleep(max(0.0, wait - coarse))  # stop is seen within one tick
+                rest = deadline - self.clock()
+                if precise and rest > 0:
+                    time.sleep(rest)
                 if stop.is_set():
                     break
             now = self.clock()

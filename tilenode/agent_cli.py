@@ -39,6 +39,9 @@ def add_agent_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--overrun-limit", type=int, default=5,
                    help="consecutive control-loop overruns (a skipped deadline, or a tick a "
                         "whole period late) that put the tile in hold")
+    p.add_argument("--tick-phase", type=float, default=None, metavar="F",
+                   help="ticks at array time (n + F)/rate, F in [0, 1) (default: spread by "
+                        "tile id, so tiles sharing a machine do not wake at the same instant)")
     p.add_argument("--clock-timeout", type=float, default=0.3,
                    help="s without a clock message before the coordinator is declared lost")
     p.add_argument("--log-level", default="WARNING")
@@ -66,6 +69,8 @@ def make_config(args: argparse.Namespace, tile_id: int | None = None,
         raise CliError(f"--id={tile_id} is not allowed: 0 <= id < 2^31")
     if not 1 <= args.overrun_limit <= 10_000:
         raise CliError(f"--overrun-limit={args.overrun_limit} is not allowed: 1..10000")
+    if args.tick_phase is not None and not 0.0 <= args.tick_phase < 1.0:
+        raise CliError(f"--tick-phase={args.tick_phase} is not allowed: 0 <= F < 1")
     for name in ("neighbour_timeout", "clock_timeout"):
         v = getattr(args, name)
         if not 0.01 <= v <= 60:
@@ -77,6 +82,7 @@ def make_config(args: argparse.Namespace, tile_id: int | None = None,
         zenoh=options_from_args(args), control=ControlConfig(rate_hz=args.rate),
         clock=ClockConfig(timeout=args.clock_timeout), auto_arm=args.arm,
         neighbour_timeout=args.neighbour_timeout, overrun_limit=args.overrun_limit,
+        tick_phase=args.tick_phase,
     )
 
 

@@ -1,9 +1,11 @@
 """Absolute tick deadlines, aligned to the array-time grid. Pure.
 
-Tick n is due when array time reaches n·period, i.e. at local monotonic
-``n·period − offset``; before the clock is known deadlines follow the local
-clock. After a stall the schedule re-phases to the next future deadline:
-missed ticks are skipped, never run in a burst.
+Tick n is due when array time reaches (n + phase)·period, i.e. at local
+monotonic ``(n + phase)·period − offset``; before the clock is known deadlines
+follow the local clock. Tiles on one host use different phases so they do not
+all wake at the same instant and queue for the same cores. After a stall the
+schedule re-phases to the next future deadline: missed ticks are skipped, never
+run in a burst.
 """
 
 from __future__ import annotations
@@ -12,10 +14,13 @@ import math
 
 
 class Deadlines:
-    """Deadline generator for a fixed period (s)."""
+    """Deadline generator for a fixed period (s); ``phase`` is a fraction of it in [0, 1)."""
 
-    def __init__(self, period: float, start: float) -> None:
+    def __init__(self, period: float, start: float, phase: float = 0.0) -> None:
+        if not 0.0 <= phase < 1.0:
+            raise ValueError(f"phase={phase!r}: a fraction of the period in [0, 1)")
         self.period = period
+        self.phase = phase
         self._deadline = start
         self.skipped = 0
         self.last_skipped = 0
@@ -25,6 +30,7 @@ class Deadlines:
         p = self.period
         cand = self._deadline + p
         if offset is not None:
+            offset -= self.phase * p
             cand = round((cand + offset) / p) * p - offset
             if cand <= self._deadline + 0.5 * p:
                 cand += p
