@@ -30,15 +30,18 @@ from tilenode.patterns import (
 class PatternBook:
     """The active pattern and the rules for changing it.
 
-    ``lead`` (s) is how far ahead of the current array time a change applies,
-    long enough for every tile to receive it.
+    A change applies ``lead`` s (array time) after its put arrived, so a user sees it take
+    effect a fixed delay after asking; if validation took so long that fewer than
+    ``min_lead`` s would be left for every tile to receive it, it applies ``min_lead`` s
+    after validation ends instead.
     """
 
     def __init__(self, array: ArraySpec, geometry: TileGeometry = DEFAULT_GEOMETRY,
-                 lead: float = 0.07, rows_hint: int = 3) -> None:
+                 lead: float = 0.09, rows_hint: int = 3, min_lead: float = 0.05) -> None:
         self.array = array
         self.geometry = geometry
         self.lead = lead
+        self.min_lead = min(min_lead, lead)
         self.rows_hint = rows_hint
         self.active: Versioned | None = None
         self._planned: dict[tuple[str, float], float] = {}
@@ -65,15 +68,20 @@ class PatternBook:
             self._planned[key] = res.value
         return self._planned[key]
 
-    def propose(self, update: Any, now: float | Callable[[], float]) -> Versioned:
+    def propose(self, update: Any, now: float | Callable[[], float],
+                received: float | None = None) -> Versioned:
         """Validate ``update`` against the active pattern; return the next version.
 
         ``now`` is the array time (s), or a function giving it, read after the
-        validation so ``apply_at`` is ``lead`` s after the answer is ready.
+        validation; ``received`` the array time the update arrived (default: ``now``
+        before validating). ``apply_at`` is ``lead`` s after ``received``, and at least
+        ``min_lead`` s after the answer is ready.
 
         Raises :class:`ParamError` (or :class:`InfeasibleError`) and leaves the
         active pattern unchanged.
         """
+        if received is None:
+            received = now() if callable(now) else now
         current = self.active.pattern if self.active else None
         planned = None
         if isinstance(update, dict) and isinstance(update.get("preset"), str) and \
@@ -84,7 +92,8 @@ class PatternBook:
                 planned = self.planned_phi(update["preset"], float(delta))
         pattern = merge(current, update, planned_phi=planned)
         self.check_feasible(pattern)
-        apply_at = (now() if callable(now) else now) + self.lead
+        ready = now() if callable(now) else now
+        apply_at = max(received + self.lead, ready + self.min_lead)
         if self.active is not None and isinstance(update, dict):
             pattern = _phase_continuous(self.active.pattern, pattern, apply_at, update)
         version = (self.active.version if self.active else 0) + 1

@@ -18,8 +18,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="initial preset (A, B, S100_240, ...) or a JSON update such as "
                         "'{\"preset\": \"A\", \"phi_max\": 0.1}'")
     p.add_argument("--clock-rate", type=float, default=20.0, help="clock messages per s")
-    p.add_argument("--lead", type=float, default=0.07,
-                   help="s between accepting a change and applying it (apply_at)")
+    p.add_argument("--lead", type=float, default=0.09,
+                   help="s from a change's arrival to its apply_at (default 0.09)")
+    p.add_argument("--min-lead", type=float, default=0.05,
+                   help="s left at least between the end of validation and apply_at, for "
+                        "every tile to receive the change (default 0.05)")
     p.add_argument("--log-level", default="INFO")
     add_array_args(p)
     add_zenoh_args(p, default_mode="router", default_connect=None)
@@ -35,15 +38,17 @@ def _run(args: argparse.Namespace) -> int:
     setup_logging(args.log_level)
     if not 1.0 <= args.clock_rate <= 200.0:
         raise CliError(f"--clock-rate={args.clock_rate} is not allowed: 1..200 Hz")
-    if not 0.005 <= args.lead <= 5.0:
-        raise CliError(f"--lead={args.lead} is not allowed: 0.005..5 s")
+    for name in ("lead", "min_lead"):
+        v = getattr(args, name)
+        if not 0.005 <= v <= 5.0:
+            raise CliError(f"--{name.replace('_', '-')}={v} is not allowed: 0.005..5 s")
     opts = options_from_args(args)
     if opts.mode == "router" and not opts.listen and not opts.config_file:
         import dataclasses
 
         opts = dataclasses.replace(opts, listen=("tcp/127.0.0.1:7447",))
     initial = initial_update(args.pattern)
-    book = PatternBook(array_from_args(args), lead=args.lead)
+    book = PatternBook(array_from_args(args), lead=args.lead, min_lead=args.min_lead)
     coord = Coordinator(CoordinatorConfig(zenoh=opts, clock_hz=args.clock_rate,
                                           initial=initial), book)
     book.propose(initial, 0.0)  # validate before opening anything (raises ParamError)

@@ -60,7 +60,7 @@ class Coordinator:
         session = await open_session(self.config.zenoh, stop)
         if session is None:
             return 0
-        inbox = Inbox(asyncio.get_running_loop())
+        inbox = Inbox(asyncio.get_running_loop(), clock=self.clock)
         try:
             self._declare(session, inbox)
             self._put_pattern()
@@ -148,14 +148,15 @@ class Coordinator:
                 self._on_alive(msg.key, msg.kind)
                 continue
             # validation can take tens of ms: keep it off the loop so the clock stays steady
-            await asyncio.to_thread(self.handle_set, msg.payload)
+            received = msg.received - self._t0  # array time of arrival
+            await asyncio.to_thread(self.handle_set, msg.payload, received)
 
-    def handle_set(self, payload: bytes) -> bool:
+    def handle_set(self, payload: bytes, received: float | None = None) -> bool:
         """Validate and apply one ``pattern/set`` payload; publish the result. Never raises."""
         t0 = time.monotonic()
         try:
             update = codec.decode_map(payload)
-            v = self.book.propose(update, self.array_time)
+            v = self.book.propose(update, self.array_time, received)
         except ParamError as e:
             err = e.to_dict()
             err["version"] = self.book.active.version if self.book.active else 0
