@@ -55,7 +55,8 @@ _SLEEPER = """
 import sys, time
 rate, n = float(sys.argv[1]), int(sys.argv[2])
 dt, out = 1.0 / rate, []
-nxt = time.monotonic()
+c0 = time.process_time()
+nxt = start = time.monotonic()
 end = nxt + n * dt
 while nxt < end:
     nxt += dt
@@ -64,7 +65,9 @@ while nxt < end:
     out.append(now - nxt)
     while nxt + dt < now:  # skip missed deadlines, as the agents do
         nxt += dt
-print(" ".join(f"{x:.6f}" for x in out))
+# first number: this process's CPU as a fraction of one core over its loop
+cpu = (time.process_time() - c0) / (time.monotonic() - start)
+print(cpu, " ".join(f"{x:.6f}" for x in out))
 """
 
 
@@ -75,9 +78,11 @@ def floor_process(rate: float, seconds: float) -> subprocess.Popen:
                             stdout=subprocess.PIPE, text=True)
 
 
-def floor_lateness(proc: subprocess.Popen) -> np.ndarray:
+def floor_lateness(proc: subprocess.Popen) -> tuple[float, np.ndarray]:
+    """(CPU as % of one core, lateness of every tick in s) of a :func:`floor_process`."""
     out, _ = proc.communicate(timeout=600)
-    return np.array([float(x) for x in out.split()])
+    vals = [float(x) for x in out.split()]
+    return 100 * vals[0], np.array(vals[1:])
 
 
 def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1) -> dict:
@@ -117,7 +122,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
                 hist = {tid: [s for _, s in h] for tid, h in mon.history.items()}
                 pattern = mon.patterns[-1]
                 pattern = next(p for p in mon.patterns if p["version"] == v0 + 1)
-            floor_late = floor_lateness(floor)
+            floor_cpu, floor_late = floor_lateness(floor)
     finally:
         codes = procs.stop()
 
@@ -151,6 +156,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
         "cpu_per_process": float(np.mean([100 * (cpu1[p] - cpu0[p]) / elapsed for p in pids])),
         "lateness_p50_ms": 1e3 * float(np.percentile(late, 50)),
         "lateness_p99_ms": 1e3 * float(np.percentile(late, 99)),
+        "floor_cpu": floor_cpu,
         "floor_p50_ms": 1e3 * float(np.percentile(floor_late, 50)),
         "floor_p99_ms": 1e3 * float(np.percentile(floor_late, 99)),
         "lateness_p99_quiet_ms": 1e3 * float(np.percentile(quiet, 99)),
@@ -184,7 +190,7 @@ def main() -> None:
     print(f"tick lateness      p50 {r['lateness_p50_ms']:6.2f} ms   p99 "
           f"{r['lateness_p99_ms']:6.2f} ms   ({r['ticks_per_s']:.0f} ticks/s)")
     print(f"  machine floor      p50 {r['floor_p50_ms']:6.2f} ms   p99 {r['floor_p99_ms']:6.2f} ms"
-          "   (a process doing nothing but tick, alongside)")
+          f"   CPU {r['floor_cpu']:.1f} % (a process doing nothing but tick, alongside)")
     print(f"  away from the change p99 {r['lateness_p99_quiet_ms']:6.2f} ms; "
           f"{100 * r['worst_1pct_near_put']:.0f} % of the worst 1 % of ticks fell in the 1.1 s "
           "around the put")
