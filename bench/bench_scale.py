@@ -30,7 +30,8 @@ def main() -> None:
     args = ap.parse_args()
     rows = []
     print(f"{'tiles':>5} {'Hz':>4} {'procs':>5} {'CPU%':>5} {'late p50':>8} {'late p99':>8} "
-          f"{'skew p99':>8} {'put→apply':>9} {'spread':>7} {'msg/s':>7} {'RSS MB':>7}  load")
+          f"{'skew p99':>8} {'put→apply':>9} {'spread':>7} {'msg/s':>7} {'RSS MB':>7} "
+          f"{'floor p99':>9}  load")
     for n in [int(x) for x in args.sizes.split(",")]:
         for rate in [float(x) for x in args.rates.split(",")]:
             modes = [args.group] + ([1] if n <= args.max_processes else [])
@@ -46,11 +47,13 @@ def main() -> None:
                       f"{r['lateness_p50_ms']:>8.2f} {r['lateness_p99_ms']:>8.2f} "
                       f"{r['skew_p99_ms']:>8.3f} {r['put_to_apply_ms']:>9.1f} "
                       f"{r['apply_spread_ms']:>7.2f} {r['messages_sent_per_s']:>7.0f} "
-                      f"{r['rss_mb_total']:>7.0f}  {r['load']:.1f}", flush=True)
+                      f"{r['rss_mb_total']:>7.0f} {r['floor_p99_ms']:>9.2f}  {r['load']:.1f}",
+                      flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)
-    print(f"({os.cpu_count()} cores; lateness and skew in ms; CPU% = whole machine busy)")
+    print(f"({os.cpu_count()} cores; lateness and skew in ms; CPU% = whole machine busy; "
+          "floor p99 = lateness of a process that only ticks, alongside)")
 
 
 if __name__ == "__main__":

@@ -95,6 +95,34 @@ def test_deadlines_skip_missed_ticks_without_burst() -> None:
     assert all(abs(((x + 5.0) / 0.01) - round((x + 5.0) / 0.01)) < 1e-6 for x in ticks[1:])
 
 
+def test_deadlines_keep_their_phase_in_the_period_through_stalls() -> None:
+    """Tile ticks fall at array time (n + phase)·period, also after a stall re-phases them."""
+    d = Deadlines(0.01, 0.0, phase=0.37)
+    now, ticks = 0.0, []
+    for i in range(30):
+        nxt = d.next_deadline(now, 5.0)
+        ticks.append(nxt)
+        now = nxt + (0.043 if i == 10 else 0.0)  # one 43 ms stall
+    phases = [((x + 5.0) / 0.01) % 1.0 for x in ticks[1:]]
+    assert all(abs(p - 0.37) < 1e-6 for p in phases), phases
+    with pytest.raises(ValueError, match=r"\[0, 1\)"):
+        Deadlines(0.01, 0.0, phase=1.0)
+
+
+def test_default_tick_phases_spread_tiles_over_the_period() -> None:
+    from tilenode.agent import Agent, AgentConfig
+    from tilenode.arrayspec import ArraySpec, grid_tiles
+    from tilenode.backends.sim import SimBackend
+
+    spec = ArraySpec(tiles=grid_tiles(2, 5))
+    phases = sorted(Agent(AgentConfig(tid, idx, spec), SimBackend()).tick_phase
+                    for tid, idx in spec.tiles.items())
+    # ten tiles: no two closer than a twentieth of the period, none outside [0, 1)
+    assert all(0.0 <= p < 1.0 for p in phases)
+    assert min(b - a for a, b in itertools.pairwise(phases)) > 0.05, phases
+    assert Agent(AgentConfig(1, (0, 0), spec, tick_phase=0.5), SimBackend()).tick_phase == 0.5
+
+
 @pytest.mark.parametrize("package", ["tilenode", "coordinator"])
 def test_no_wall_clock_in_timing_code(package: str) -> None:
     """Timeouts and schedules use monotonic clocks: a wall-clock step of ±1 s or ±1 h

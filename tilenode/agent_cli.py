@@ -10,6 +10,7 @@ from tilenode.cli_util import (
     CliError,
     add_array_args,
     array_from_args,
+    quiet_gc,
     run_async,
     run_cli,
     setup_logging,
@@ -132,6 +133,7 @@ def _run(args: argparse.Namespace) -> int:
 
         return await Agent(config, backend).run(stop)
 
+    quiet_gc()
     return run_async(main)
 
 

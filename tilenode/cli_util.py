@@ -100,3 +100,16 @@ def run_async(main_coro_factory, stop_signals: bool = True) -> int:
         return int(await main_coro_factory(stop) or 0)
 
     return asyncio.run(runner())
+
+
+def quiet_gc() -> None:
+    """Make the cyclic garbage collector cheap for a control loop.
+
+    Everything imported and built at start-up (numpy, Zenoh, the kinematics tables) is
+    moved out of the collector's view, so a full collection does not walk it in the middle
+    of a tick; a tick's own garbage is freed by reference counting.
+    """
+    import gc
+
+    gc.collect()
+    gc.freeze()

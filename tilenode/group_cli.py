@@ -20,6 +20,7 @@ from tilenode.cli_util import (
     CliError,
     add_array_args,
     array_from_args,
+    quiet_gc,
     run_async,
     run_cli,
     setup_logging,
@@ -83,6 +84,7 @@ def _run(args: argparse.Namespace) -> int:
             await close_session(session)
         return 0
 
+    quiet_gc()
     return run_async(main)
 
 

@@ -63,10 +63,6 @@ class ZenohOptions:
             if self.mode == "router":
                 for key, value in ROUTER_DEFAULTS.items():
                     conf.insert_json5(key, json.dumps(value))
-        import os
-        if os.environ.get("DMS_LL"):
-            conf.insert_json5("transport/unicast/lowlatency", "true")
-            conf.insert_json5("transport/unicast/qos/enabled", "false")
         if self.lease_ms:
             conf.insert_json5("transport/link/tx/lease", str(int(self.lease_ms)))
         for key, value in self.extra.items():
