@@ -65,9 +65,11 @@ class Watch:
             return rows(set(self.alive), dict(self.states), time.monotonic()), self.coordinator
 
     def complete(self) -> bool:
-        """True when every live tile has sent a state."""
+        """True when tiles were found and every one has sent a state. (The liveliness get
+        can come back empty just after the session opened, before the history subscriber
+        has delivered the tokens: with none found, wait for the whole timeout.)"""
         with self._lock:
-            return all(t in self.states for t in self.alive)
+            return bool(self.alive) and all(t in self.states for t in self.alive)
 
     def close(self) -> None:
         for s in self._subs:
