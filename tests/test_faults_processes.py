@@ -64,6 +64,11 @@ def test_sigkill_neighbours_hold_within_50ms_and_tile_rejoins_in_phase() -> None
         # restart: it rejoins, nothing moves until re-armed, then all follow the pattern in phase
         procs.start_tile(2)
         assert mon.wait_for(lambda m: any(r["event"] == "tile 2 up" for r in roster), 20)
+        # a re-arm is refused until the restarted tile has the clock and a steady heartbeat
+        # (its process may take a while to start on a loaded machine): wait for its states
+        t_up = time.monotonic()
+        assert mon.wait_for(lambda m: m.latest.get(2, {}).get("t") is not None and
+                            m.latest[2]["mono"] > t_up, 20)
         time.sleep(1.0)
         assert mon.latest[1]["mode"] == "hold" and mon.latest[3]["mode"] == "hold"
         t_arm = mon.latest[1]["t"]
