@@ -80,8 +80,11 @@ class PatternBook:
         Raises :class:`ParamError` (or :class:`InfeasibleError`) and leaves the
         active pattern unchanged.
         """
+        def time_now() -> float:
+            return now() if callable(now) else now
+
         if received is None:
-            received = now() if callable(now) else now
+            received = time_now()
         current = self.active.pattern if self.active else None
         planned = None
         if isinstance(update, dict) and isinstance(update.get("preset"), str) and \
@@ -92,8 +95,7 @@ class PatternBook:
                 planned = self.planned_phi(update["preset"], float(delta))
         pattern = merge(current, update, planned_phi=planned)
         self.check_feasible(pattern)
-        ready = now() if callable(now) else now
-        apply_at = max(received + self.lead, ready + self.min_lead)
+        apply_at = max(received + self.lead, time_now() + self.min_lead)
         if self.active is not None and isinstance(update, dict):
             pattern = _phase_continuous(self.active.pattern, pattern, apply_at, update)
         version = (self.active.version if self.active else 0) + 1

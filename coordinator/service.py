@@ -49,9 +49,10 @@ class Coordinator:
         self.tiles_up: set[str] = set()
         self._seq = 0
 
-    def array_time(self) -> float:
-        """Array time (s): seconds since this coordinator started."""
-        return self.clock() - self._t0
+    def array_time(self, mono: float | None = None) -> float:
+        """Array time (s): seconds since this coordinator started, now or at local
+        monotonic ``mono``."""
+        return (self.clock() if mono is None else mono) - self._t0
 
     async def run(self, stop: asyncio.Event) -> int:
         v = self.book.propose(self.config.initial, self.array_time())
@@ -148,8 +149,8 @@ class Coordinator:
                 self._on_alive(msg.key, msg.kind)
                 continue
             # validation can take tens of ms: keep it off the loop so the clock stays steady
-            received = msg.received - self._t0  # array time of arrival
-            await asyncio.to_thread(self.handle_set, msg.payload, received)
+            await asyncio.to_thread(self.handle_set, msg.payload,
+                                    self.array_time(msg.received))
 
     def handle_set(self, payload: bytes, received: float | None = None) -> bool:
         """Validate and apply one ``pattern/set`` payload; publish the result. Never raises."""

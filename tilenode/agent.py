@@ -121,6 +121,7 @@ class Agent:
         self._next_sync = 0.0
         self._session: Any = None
         self._pubs: dict[str, Any] = {}
+        self._polled = Polled(self.clock)
 
     @property
     def tick_phase(self) -> float:
@@ -139,7 +140,6 @@ class Agent:
         loop = asyncio.get_running_loop()
         inbox = Inbox(loop, clock=self.clock, wake=False)  # drained once per tick
         self._inbox = inbox
-        self._polled = Polled(self.clock)
         await self.backend.open()
         own = session is None
         if own:
@@ -180,8 +180,8 @@ class Agent:
         drop = zenoh.CongestionControl.DROP
         self._subs = [session.declare_subscriber(key, inbox.callback) for key in (
             k.clock, k.pattern, k.arm, k.tile_cmd(self.config.tile_id))]
-        for d in self.links:
-            self._subs.append(self._polled.declare(session, k.facing(idx, d)))
+        for key, d in self._facing.items():
+            self._subs.append(self._polled.declare(session, key))
             nb = self.links[d].neighbour
             self._subs.append(session.liveliness().declare_subscriber(
                 k.link_alive(nb), inbox.callback, history=True))
@@ -201,8 +201,7 @@ class Agent:
             except Exception as e:  # already gone with a lost session
                 log.debug("undeclare: %s", e)
         self._tokens, self._subs, self._pubs = [], [], {}
-        if hasattr(self, "_polled"):
-            self._polled.clear()
+        self._polled.clear()
 
     async def _loop(self, stop: asyncio.Event, inbox: Inbox, precise: bool = False) -> None:
         dt = 1.0 / self.config.control.rate_hz
@@ -465,12 +464,13 @@ class Agent:
 
     # ----- publishing ---------------------------------------------------
     def _share(self, t_next: float, next_pose: np.ndarray, meas: np.ndarray) -> None:
-        if not all(math.isfinite(x) for x in (*_list(meas), *_list(next_pose))):
+        nxt, cur = _list(next_pose), _list(meas)
+        if not all(math.isfinite(x) for x in (*cur, *nxt)):
             return  # pose unknown (device not read yet): neighbours must not rely on us
         self._hb += 1
         payload = codec.encode({
             "id": self.config.tile_id, "index": list(self.config.index), "t": t_next,
-            "next": _list(next_pose), "meas": _list(meas), "mode": self.controller.mode,
+            "next": nxt, "meas": cur, "mode": self.controller.mode,
             "hb": self._hb,
         })
         for d in self.links:

@@ -44,6 +44,9 @@ class ClockSync:
         self._settle_until = float("-inf")
         self._exchanges: collections.deque[tuple[float, float, float]] = collections.deque(
             maxlen=16)
+        # bounds() depends only on the observations: kept until the next one (the agent asks
+        # for it twice a tick, for the offset and for the published uncertainty)
+        self._bounds: tuple[float | None, float | None] | None = None
 
     @property
     def synced(self) -> bool:
@@ -54,6 +57,7 @@ class ClockSync:
 
         A new ``epoch`` (a restarted coordinator) resets the estimate.
         """
+        self._bounds = None
         if epoch is not None and epoch != self.epoch:
             self._samples.clear()
             self._exchanges.clear()
@@ -87,6 +91,7 @@ class ClockSync:
         Its offset estimate is ``array_time − (sent + received)/2`` with an error of at
         most half the round trip; the exchange with the shortest round trip wins.
         """
+        self._bounds = None
         rtt = received - sent
         if not (0.0 <= rtt < 1.0):
             return
@@ -107,12 +112,15 @@ class ClockSync:
         offset ≥ t − m; an exchange (sent s, answered t, received m) proves
         t − m ≤ offset ≤ t − s.
         """
+        if self._bounds is not None:
+            return self._bounds
         lows = [r for _, r in self._samples]
         ups = []
         for rtt, est, _ in self._recent_exchanges():
             lows.append(est - 0.5 * rtt)
             ups.append(est + 0.5 * rtt)
-        return (max(lows) if lows else None), (min(ups) if ups else None)
+        self._bounds = (max(lows) if lows else None), (min(ups) if ups else None)
+        return self._bounds
 
     def estimate(self) -> float | None:
         """Current estimate (s): the tightest lower bound (messages are never early, and the
