@@ -16,7 +16,7 @@ from typing import Any
 
 from coordinator.core import PatternBook
 from tilenode import codec
-from tilenode.bridge import Inbox
+from tilenode.bridge import Inbox, direct
 from tilenode.errors import ParamError
 from tilenode.keys import Keys
 from tilenode.zconfig import ZenohOptions
@@ -90,11 +90,13 @@ class Coordinator:
         self._roster_pub = session.declare_publisher(k.roster, congestion_control=block)
         self._decl = [
             self._clock_pub, self._pattern_pub, self._error_pub, self._roster_pub,
-            session.declare_subscriber(k.pattern_set, inbox.callback),
-            session.declare_queryable(k.pattern, self._on_query),
-            session.declare_queryable(k.clock_sync, self._on_sync),
-            session.liveliness().declare_subscriber(f"{k.prefix}/tile/*/alive", inbox.callback,
-                                                    history=True),
+            session.declare_subscriber(k.pattern_set, direct(inbox.callback)),
+            session.declare_queryable(k.pattern, direct(self._on_query)),
+            # answered on the thread that received the query: the array time in the reply
+            # is taken without a hand-over to a Python thread in between
+            session.declare_queryable(k.clock_sync, direct(self._on_sync)),
+            session.liveliness().declare_subscriber(f"{k.prefix}/tile/*/alive",
+                                                    direct(inbox.callback), history=True),
             session.liveliness().declare_token(k.coordinator_alive),
         ]
 

@@ -1,7 +1,9 @@
 """A synchronous observer of a running array: latest tile states, patterns, errors.
 
 Used by ``sim spawn``/``sim demo`` for their tables and by tests and
-benchmarks. Zenoh callbacks only decode and append under a lock.
+benchmarks. Zenoh callbacks run on Zenoh's own threads and only decode and append
+under a lock; without a history, a state is not even decoded until someone reads
+:attr:`Monitor.latest` (a 100-tile array sends thousands a second, a table shows a few).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from collections.abc import Callable
 from typing import Any
 
 from tilenode import codec
+from tilenode.bridge import direct
 from tilenode.keys import Keys
 from tilenode.zconfig import ZenohOptions
 
@@ -26,8 +29,9 @@ class Monitor:
         self.opts = ZenohOptions(mode="client", connect=(endpoint,), prefix=prefix,
                                  config_file=config_file)
         self.keys = Keys(prefix)
-        self.lock = threading.Lock()
-        self.latest: dict[int, dict[str, Any]] = {}
+        self.lock = threading.RLock()  # re-entrant: `latest` takes it inside `wait_for`
+        self._latest: dict[int, dict[str, Any]] = {}
+        self._raw: dict[str, bytes] = {}  # key → newest undecoded state (no history kept)
         self.history: dict[int, collections.deque[tuple[float, dict[str, Any]]]] = \
             collections.defaultdict(lambda: collections.deque(maxlen=history or 1))
         self.keep_history = history > 0
@@ -49,9 +53,9 @@ class Monitor:
                 time.sleep(0.1)
         k = self.keys
         self._subs = [
-            self.session.declare_subscriber(k.all_states, self._on_state),
-            self.session.declare_subscriber(k.pattern, self._on_pattern),
-            self.session.declare_subscriber(k.pattern_error, self._on_error),
+            self.session.declare_subscriber(k.all_states, direct(self._on_state)),
+            self.session.declare_subscriber(k.pattern, direct(self._on_pattern)),
+            self.session.declare_subscriber(k.pattern_error, direct(self._on_error)),
         ]
         return self
 
@@ -62,17 +66,36 @@ class Monitor:
             self.session.close()
             self.session = None
 
-    def _on_state(self, sample: Any) -> None:
+    @property
+    def latest(self) -> dict[int, dict[str, Any]]:
+        """Newest state of every tile seen, by id."""
+        with self.lock:
+            if self._raw:
+                raw, self._raw = self._raw, {}
+                for payload in raw.values():
+                    self._store(payload)
+            return self._latest
+
+    def _store(self, payload: bytes) -> dict[str, Any] | None:
         try:
-            st = codec.decode_map(sample.payload.to_bytes())
+            st = codec.decode_map(payload)
             tid = int(st["id"])
         except Exception:
+            return None
+        self._latest[tid] = st
+        return st
+
+    def _on_state(self, sample: Any) -> None:
+        payload = sample.payload.to_bytes()
+        if not self.keep_history:
+            with self.lock:
+                self._raw[str(sample.key_expr)] = payload
             return
         now = time.monotonic()
         with self.lock:
-            self.latest[tid] = st
-            if self.keep_history:
-                self.history[tid].append((now, st))
+            st = self._store(payload)
+            if st is not None:
+                self.history[int(st["id"])].append((now, st))
 
     def _on_pattern(self, sample: Any) -> None:
         self._append(self.patterns, sample)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tilenode.motor import MotorModel
 
@@ -24,3 +26,27 @@ def test_hold_after_motion_stops_within_max_accel_and_stays() -> None:
     for _ in range(100):  # and it stays where it stopped
         m.step(0.01)
     assert np.max(np.abs(m.theta - th)) < 1e-5
+
+
+_ops = st.lists(st.tuples(st.sampled_from(["target", "hold", "step"]),
+                          st.floats(-0.5, 2.0), st.floats(0.0, 0.05)), min_size=1, max_size=40)
+
+
+@settings(max_examples=150, deadline=None)
+@given(theta0=st.floats(-0.5, 2.0), ops=_ops)
+def test_pd_fast_path_equals_the_general_cascade_to_the_bit(theta0: float, ops: list) -> None:
+    """With zero integral gains (the defaults) the model takes a shortcut; its legs must
+    move exactly as the full PI cascade moves them (setpoints, holds, watchdog stops,
+    mechanical limits, odd step lengths)."""
+    fast, full = MotorModel(np.full(3, theta0)), MotorModel(np.full(3, theta0))
+    full._step_pd = full._step_pi  # type: ignore[method-assign]
+    for op, x, dt in ops:
+        for m in (fast, full):
+            if op == "target":
+                m.set_target([x, 0.5 * x, 1.0 - x])
+            elif op == "hold":
+                m.hold()
+            else:
+                m.step(dt)
+        assert fast.theta.tolist() == full.theta.tolist()
+        assert fast.speed.tolist() == full.speed.tolist()

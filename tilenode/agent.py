@@ -21,7 +21,7 @@ import numpy as np
 from tilenode import codec
 from tilenode.arrayspec import ArraySpec, Index, LinkSpec
 from tilenode.backends.base import Backend, LegState
-from tilenode.bridge import Inbox, Message, Polled
+from tilenode.bridge import Inbox, Message, Polled, direct
 from tilenode.clocksync import ClockConfig, ClockSync
 from tilenode.control import ACTIVE, FAULT, HOLD, ControlConfig, Controller, Neighbour
 from tilenode.errors import ParamError
@@ -168,7 +168,7 @@ class Agent:
                 inbox.callback(reply.ok)
 
         try:
-            self._session.get(self.keys.clock_sync, on_reply,
+            self._session.get(self.keys.clock_sync, direct(on_reply),
                               payload=codec.encode({"t1": now}), timeout=1.0)
         except Exception as e:  # a closing session: the next tick tries again
             log.debug("clock exchange: %s", e)
@@ -178,20 +178,20 @@ class Agent:
 
         k, idx = self.keys, self.config.index
         drop = zenoh.CongestionControl.DROP
-        self._subs = [session.declare_subscriber(key, inbox.callback) for key in (
+        self._subs = [session.declare_subscriber(key, direct(inbox.callback)) for key in (
             k.clock, k.pattern, k.arm, k.tile_cmd(self.config.tile_id))]
         for key, d in self._facing.items():
             self._subs.append(self._polled.declare(session, key))
             nb = self.links[d].neighbour
             self._subs.append(session.liveliness().declare_subscriber(
-                k.link_alive(nb), inbox.callback, history=True))
+                k.link_alive(nb), direct(inbox.callback), history=True))
             self._pubs[d] = session.declare_publisher(k.link(idx, d), congestion_control=drop,
                                                       express=True)
         self._pubs["state"] = session.declare_publisher(
             k.tile_state(self.config.tile_id), congestion_control=drop, express=True)
         self._tokens = [session.liveliness().declare_token(k.tile_alive(self.config.tile_id)),
                         session.liveliness().declare_token(k.link_alive(idx))]
-        session.get(k.pattern, lambda reply: inbox.callback(reply.ok) if reply.ok else None)
+        session.get(k.pattern, direct(lambda reply: inbox.callback(reply.ok) if reply.ok else None))
 
     def _undeclare(self) -> None:
         for obj in [*getattr(self, "_tokens", []), *getattr(self, "_subs", []),

@@ -99,6 +99,21 @@ class Inbox:
         return len(self._queue)
 
 
+def direct(fn: Callable[[Any], None]) -> Any:
+    """A Zenoh handler that runs ``fn`` on Zenoh's own thread.
+
+    A plain Python callable given to Zenoh gets a Python thread of its own per
+    subscriber (and per ``get``), woken for every sample: with a dozen subscribers per
+    agent that is a dozen threads contending for the GIL, and a thread started for
+    every query. ``fn`` must be quick and must never block: :meth:`Inbox.callback` only
+    appends or hands over to the loop; a queryable may reply (non-blocking), nothing
+    may wait on Zenoh there.
+    """
+    import zenoh
+
+    return zenoh.handlers.Callback(fn, indirect=False)
+
+
 class Polled:
     """Subscriptions read once per tick from Zenoh's own ring buffers, with no Python thread.
 

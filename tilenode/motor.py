@@ -84,7 +84,7 @@ class MotorModel:
         """Advance the model by ``dt`` seconds in inner-loop substeps."""
         # plain floats, one leg at a time over a precomputed substep schedule: for three
         # legs numpy's per-call cost is most of the time, and so is re-deciding per leg
-        cfg, g = self.config, self.geometry
+        cfg = self.config
         schedule: list[tuple[float, bool, bool]] = []  # (h, stop, reset integrators)
         remaining, since, stopping = dt, self._since_setpoint, self._stopping
         while remaining > 1e-12:
@@ -96,6 +96,13 @@ class MotorModel:
             schedule.append((h, stop, stop and not stopping))
             stopping = stop
         self._since_setpoint, self._stopping = since, stopping
+        if cfg.pos_ki == 0.0 and cfg.vel_ki == 0.0:
+            self._step_pd(schedule)
+        else:
+            self._step_pi(schedule)
+
+    def _step_pi(self, schedule: list[tuple[float, bool, bool]]) -> None:
+        cfg, g = self.config, self.geometry
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
         pkp, pki, vkp, vki = cfg.pos_kp, cfg.pos_ki, cfg.vel_kp, cfg.vel_ki
         th_out, sp_out, pi_out, vi_out = [], [], [], []
@@ -132,3 +139,34 @@ class MotorModel:
             vi_out.append(vi)
         self.theta, self.speed = np.array(th_out), np.array(sp_out)
         self._pos_i, self._vel_i = np.array(pi_out), np.array(vi_out)
+
+    def _step_pd(self, schedule: list[tuple[float, bool, bool]]) -> None:
+        """:meth:`step` for integral gains of zero (the defaults): the same theta and speed
+        to the bit, without the integrator arithmetic (the integrators are then unused),
+        and a leg that is stopped, holding and within its limits is left as it is."""
+        cfg, g = self.config, self.geometry
+        vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
+        pkp, vkp = cfg.pos_kp, cfg.vel_kp
+        th_out, sp_out = [], []
+        for th, sp, tg in zip(self.theta.tolist(), self.speed.tolist(), self.target.tolist(),
+                              strict=True):
+            for h, stop, _ in schedule:
+                if stop:
+                    if sp == 0.0 and lo <= th <= hi:
+                        continue  # nothing moves: every term below is zero
+                    v_set = 0.0
+                else:
+                    v_set = pkp * (tg - th)
+                    v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
+                acc = vkp * (v_set - sp)
+                acc = amax if acc > amax else -amax if acc < -amax else acc
+                sp += acc * h
+                sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
+                th += sp * h
+                if th < lo:
+                    th, sp = lo, 0.0
+                elif th > hi:
+                    th, sp = hi, 0.0
+            th_out.append(th)
+            sp_out.append(sp)
+        self.theta, self.speed = np.array(th_out), np.array(sp_out)
