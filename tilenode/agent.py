@@ -122,6 +122,11 @@ class Agent:
         self._session: Any = None
         self._pubs: dict[str, Any] = {}
         self._polled = Polled(self.clock)
+        # the parts of every state message that never change
+        self._static_state = {
+            "id": config.tile_id, "index": list(config.index),
+            "material": {d: spec.material for d, spec in self.links.items()},
+            "backend": backend.name, "rate": config.control.rate_hz}
 
     @property
     def tick_phase(self) -> float:
@@ -482,7 +487,7 @@ class Agent:
         margins = [self.links[d].material - a for d, a in (res.alpha if res else {}).items()
                    if d in self.links]
         state = {
-            "id": self.config.tile_id, "index": list(self.config.index), "t": t, "mono": now,
+            **self._static_state, "t": t, "mono": now,
             "version": c.current.version if c.current else 0, "mode": c.mode,
             "cmd": _list(res.cmd) if res is not None and res.cmd is not None else None,
             "meas": _list(meas),
@@ -490,12 +495,10 @@ class Agent:
             "theta_cmd": _list(c.theta_cmd) if c.theta_cmd is not None and res is not None
             and res.theta is not None else None,
             "alpha": res.alpha if res else {},
-            "material": {d: s.material for d, s in self.links.items()},
             "margin": min(margins) if margins else None,
             "reason": c.reason, "error": self._last_error, "lateness": self.lateness,
             "offset": self.sync.offset, "offset_err": _finite_or_none(self.sync.uncertainty()),
             "faults": list(leg.faults), "counters": {**leg.counters, **self.stats},
-            "backend": self.backend.name, "rate": self.config.control.rate_hz,
             "k": self.controller.k,
         }
         if "state" in self._pubs:

@@ -249,7 +249,8 @@ class Controller:
             return self._hold_last(t, neighbours, version, "target outside the workspace")
         theta_t = self._arm_ramp(t, theta_t)
         theta_new = self._limit_speed(theta_t, dt)
-        limited = float(np.max(np.abs(theta_new - theta_t))) > 1e-9
+        limited = theta_new is not theta_t and any(
+            abs(a - b) > 1e-9 for a, b in zip(theta_new.tolist(), theta_t.tolist(), strict=True))
         pose_new = _fk(theta_new, self.geometry) if limited else target
         pose_new = np.asarray(pose_new, float)
         chosen, alphas, why = self._safe_choice(pose_new, neighbours)
@@ -296,7 +297,10 @@ class Controller:
         if self.theta_cmd is None:
             return theta
         step = self.config.max_speed * dt
-        return self.theta_cmd + np.clip(theta - self.theta_cmd, -step, step)
+        # plain floats (three legs); the same arithmetic as np.clip, NaN passes through
+        return np.array([c + min(max(t - c, -step), step) for c, t in
+                         zip(self.theta_cmd.tolist(), np.asarray(theta, float).tolist(),
+                             strict=True)])
 
     def _alphas(self, pose: Array, neighbours: dict[str, Neighbour]) -> dict[str, float]:
         out = {}
