@@ -100,14 +100,12 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
                 s["mode"] == "active" for s in m.latest.values()), 120), {
                 t: (s["mode"], s["reason"]) for t, s in mon.snapshot().items()}
             time.sleep(2.0)
+            mon.clear_history()  # the warm-up (undecoded: decoding is left for after the run)
             pids = {p.pid for p in procs.agents.values()}
             cpu0 = {pid: cpu_seconds(pid) for pid in pids}
             m0 = machine_cpu()
             w0 = time.monotonic()
             floor = floor_process(rate, duration)
-            with mon.lock:
-                for h in mon.history.values():
-                    h.clear()
             time.sleep(duration / 2)
             v0 = max(s["version"] for s in mon.snapshot().values())
             t_put = time.monotonic()

@@ -31,9 +31,13 @@ class Monitor:
         self.keys = Keys(prefix)
         self.lock = threading.RLock()  # re-entrant: `latest` takes it inside `wait_for`
         self._latest: dict[int, dict[str, Any]] = {}
-        self._raw: dict[str, bytes] = {}  # key → newest undecoded state (no history kept)
-        self.history: dict[int, collections.deque[tuple[float, dict[str, Any]]]] = \
+        self._raw: dict[str, bytes] = {}  # key → newest undecoded state
+        self._history: dict[int, collections.deque[tuple[float, dict[str, Any]]]] = \
             collections.defaultdict(lambda: collections.deque(maxlen=history or 1))
+        # key → (arrival, payload) not decoded yet: decoding thousands of states a second
+        # while a benchmark measures would load the machine it measures
+        self._keep = history or 1
+        self._pending = self._new_pending()
         self.keep_history = history > 0
         self.patterns: list[dict[str, Any]] = []
         self.errors: list[dict[str, Any]] = []
@@ -76,26 +80,40 @@ class Monitor:
                     self._store(payload)
             return self._latest
 
-    def _store(self, payload: bytes) -> dict[str, Any] | None:
-        try:
-            st = codec.decode_map(payload)
-            tid = int(st["id"])
-        except Exception:
-            return None
-        self._latest[tid] = st
-        return st
+    @property
+    def history(self) -> dict[int, collections.deque[tuple[float, dict[str, Any]]]]:
+        """Every state kept (up to ``history`` per tile), by id: (arrival monotonic s, state)."""
+        with self.lock:
+            if self._pending:
+                pending, self._pending = self._pending, self._new_pending()
+                for entries in pending.values():
+                    for now, payload in entries:
+                        st = _decode(payload)
+                        if st is not None:
+                            self._history[int(st["id"])].append((now, st))
+            return self._history
+
+    def _new_pending(self) -> collections.defaultdict[str, collections.deque[tuple[float, bytes]]]:
+        return collections.defaultdict(lambda: collections.deque(maxlen=self._keep))
+
+    def clear_history(self) -> None:
+        """Forget the history so far (without decoding it)."""
+        with self.lock:
+            self._pending.clear()
+            self._history.clear()
+
+    def _store(self, payload: bytes) -> None:
+        st = _decode(payload)
+        if st is not None:
+            self._latest[int(st["id"])] = st
 
     def _on_state(self, sample: Any) -> None:
-        payload = sample.payload.to_bytes()
-        if not self.keep_history:
-            with self.lock:
-                self._raw[str(sample.key_expr)] = payload
-            return
+        payload, key = sample.payload.to_bytes(), str(sample.key_expr)
         now = time.monotonic()
         with self.lock:
-            st = self._store(payload)
-            if st is not None:
-                self.history[int(st["id"])].append((now, st))
+            self._raw[key] = payload
+            if self.keep_history:
+                self._pending[key].append((now, payload))
 
     def _on_pattern(self, sample: Any) -> None:
         self._append(self.patterns, sample)
@@ -128,6 +146,16 @@ class Monitor:
 
     def put(self, key: str, payload: bytes) -> None:
         self.session.put(key, payload)
+
+
+def _decode(payload: bytes) -> dict[str, Any] | None:
+    """A tile state, or None for anything that is not one (the monitor only collects)."""
+    try:
+        st = codec.decode_map(payload)
+        int(st["id"])
+    except Exception:
+        return None
+    return st
 
 
 def status_table(states: dict[int, dict[str, Any]]) -> str:
