@@ -19,12 +19,18 @@ from tilenode.bridge import direct
 from tilenode.keys import Keys
 from tilenode.zconfig import ZenohOptions
 
+STATE_QUEUE = 200_000  # states Zenoh holds between two drains (beyond that the oldest go)
+DRAIN_PERIOD = 0.01  # s between drains: the arrival times in `history` have this granularity
+
 
 class Monitor:
     """Collects ``<prefix>/tile/*/state``, ``pattern`` and ``pattern/error`` messages."""
 
     def __init__(self, endpoint: str, prefix: str = "dms", history: int = 0,
-                 config_file: str | None = None) -> None:
+                 config_file: str | None = None, exact_arrival: bool = False) -> None:
+        # exact_arrival: every state through :meth:`_on_state` on arrival (its own time
+        # stamp), instead of queued in Zenoh and taken in batches every DRAIN_PERIOD
+        self.exact_arrival = exact_arrival
         # config_file: a client config with credentials, e.g. docs/zenoh/monitor.json5
         self.opts = ZenohOptions(mode="client", connect=(endpoint,), prefix=prefix,
                                  config_file=config_file)
@@ -36,7 +42,7 @@ class Monitor:
             collections.defaultdict(lambda: collections.deque(maxlen=history or 1))
         # key → (arrival, payload) not decoded yet: decoding thousands of states a second
         # while a benchmark measures would load the machine it measures
-        self._keep = history or 1
+        self._maxlen = history or 1
         self._pending = self._new_pending()
         self.keep_history = history > 0
         self.patterns: list[dict[str, Any]] = []
@@ -56,14 +62,27 @@ class Monitor:
                     raise
                 time.sleep(0.1)
         k = self.keys
+        # states arrive by the thousand: Zenoh queues them without Python, and a thread
+        # takes them every DRAIN_PERIOD (a Python callback per sample costs ~10x more)
+        self._states = self.session.declare_subscriber(
+            k.all_states, direct(self._on_state) if self.exact_arrival
+            else zenoh.handlers.RingChannel(STATE_QUEUE))
         self._subs = [
-            self.session.declare_subscriber(k.all_states, direct(self._on_state)),
+            self._states,
             self.session.declare_subscriber(k.pattern, direct(self._on_pattern)),
             self.session.declare_subscriber(k.pattern_error, direct(self._on_error)),
         ]
+        self._stop = threading.Event()
+        if not self.exact_arrival:
+            self._drainer = threading.Thread(target=self._drain_states, name="monitor-drain",
+                                             daemon=True)
+            self._drainer.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
+        if getattr(self, "_drainer", None) is not None:
+            self._stop.set()
+            self._drainer.join(timeout=5.0)
         for s in getattr(self, "_subs", []):
             s.undeclare()
         if self.session is not None:
@@ -94,7 +113,7 @@ class Monitor:
             return self._history
 
     def _new_pending(self) -> collections.defaultdict[str, collections.deque[tuple[float, bytes]]]:
-        return collections.defaultdict(lambda: collections.deque(maxlen=self._keep))
+        return collections.defaultdict(lambda: collections.deque(maxlen=self._maxlen))
 
     def clear_history(self) -> None:
         """Forget the history so far (without decoding it)."""
@@ -107,13 +126,31 @@ class Monitor:
         if st is not None:
             self._latest[int(st["id"])] = st
 
+    def _drain_states(self) -> None:
+        while not self._stop.wait(DRAIN_PERIOD):
+            self._take_states()
+        self._take_states()
+
+    def _take_states(self) -> None:
+        got = []
+        try:
+            while (sample := self._states.try_recv()) is not None:
+                got.append((str(sample.key_expr), sample.payload.to_bytes()))
+        except Exception:  # a closing session: nothing more to read
+            pass
+        if got:
+            self._keep(got, time.monotonic())
+
     def _on_state(self, sample: Any) -> None:
-        payload, key = sample.payload.to_bytes(), str(sample.key_expr)
-        now = time.monotonic()
+        """One state on arrival (with ``exact_arrival``; on a Zenoh thread)."""
+        self._keep([(str(sample.key_expr), sample.payload.to_bytes())], time.monotonic())
+
+    def _keep(self, got: list[tuple[str, bytes]], now: float) -> None:
         with self.lock:
-            self._raw[key] = payload
-            if self.keep_history:
-                self._pending[key].append((now, payload))
+            for key, payload in got:
+                self._raw[key] = payload
+                if self.keep_history:
+                    self._pending[key].append((now, payload))
 
     def _on_pattern(self, sample: Any) -> None:
         self._append(self.patterns, sample)

@@ -55,3 +55,13 @@ def in_phase(mon: Monitor, tid: int, since_t: float) -> tuple[int, float]:
 
 def wait_quiet(seconds: float) -> None:
     time.sleep(seconds)
+
+
+def transitions(mon: Monitor, tid: int) -> list[tuple[float, str, int, str]]:
+    """(array time, mode, version, reason) at each change of mode or reason (diagnostics)."""
+    out: list[tuple[float, str, int, str]] = []
+    for s in states(mon, tid):
+        key = (s["mode"], s["version"], s["reason"])
+        if not out or out[-1][1:] != key:
+            out.append((s["t"], *key))
+    return out[-8:]

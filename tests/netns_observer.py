@@ -48,7 +48,7 @@ class _Printer(Monitor):
 def main() -> int:
     signal.signal(signal.SIGTERM, lambda *_: sys.stdin.close())
     endpoint, prefix = sys.argv[1], (sys.argv[2] if len(sys.argv) > 2 else "dms")
-    with _Printer(endpoint, prefix) as mon:
+    with _Printer(endpoint, prefix, exact_arrival=True) as mon:
         _emit("ready", {}, time.monotonic())
         try:
             for line in sys.stdin:

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from faultkit import MOVING, all_active, first, in_phase, states
+from faultkit import MOVING, all_active, first, in_phase, states, transitions
 
 from sim.monitor import Monitor
 from sim.spawn import ArrayProcesses, SpawnConfig
@@ -210,7 +210,7 @@ def test_tiles_started_before_the_coordinator_converge() -> None:
             time.sleep(3.0)
             for tid in (1, 2, 3):
                 n, err = in_phase(mon, tid, t0 + 2.0)
-                assert n > 30 and err < 1e-6, (tid, n, err)
+                assert n > 30 and err < 1e-6, (tid, n, err, transitions(mon, tid))
     finally:
         codes = procs.stop()
     assert all(c == 0 for c in codes.values()), codes
