@@ -192,8 +192,10 @@ class Agent:
                 k.link_alive(nb), direct(inbox.callback), history=True))
             self._pubs[d] = session.declare_publisher(k.link(idx, d), congestion_control=drop,
                                                       express=True)
+        # states are telemetry: Zenoh may batch them with others (not express), which
+        # costs the loop less per put; the neighbour links above are sent at once
         self._pubs["state"] = session.declare_publisher(
-            k.tile_state(self.config.tile_id), congestion_control=drop, express=True)
+            k.tile_state(self.config.tile_id), congestion_control=drop, express=False)
         self._tokens = [session.liveliness().declare_token(k.tile_alive(self.config.tile_id)),
                         session.liveliness().declare_token(k.link_alive(idx))]
         session.get(k.pattern, direct(lambda reply: inbox.callback(reply.ok) if reply.ok else None))
