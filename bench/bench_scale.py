@@ -23,7 +23,9 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=12.0)
     ap.add_argument("--sizes", default="10,25,50,100")
     ap.add_argument("--rates", default="50,100")
-    ap.add_argument("--group", type=int, default=25, help="agents per grouped process")
+    ap.add_argument("--group", type=int, default=0,
+                    help="agents per grouped process (default 0: one process per core, "
+                         "since a process's Python runs on one core at a time)")
     ap.add_argument("--max-processes", type=int, default=25,
                     help="largest array also run as one process per tile")
     ap.add_argument("--json", default=None, help="write the rows to this file")
@@ -34,7 +36,8 @@ def main() -> None:
           f"{'floor p99':>9}  load")
     for n in [int(x) for x in args.sizes.split(",")]:
         for rate in [float(x) for x in args.rates.split(",")]:
-            modes = [args.group] + ([1] if n <= args.max_processes else [])
+            per_core = -(-n // (os.cpu_count() or 1))
+            modes = [args.group or per_core] + ([1] if n <= args.max_processes else [])
             for per in modes:
                 try:
                     r = measure(GRIDS[n], rate, args.duration, per)
