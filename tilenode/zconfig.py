@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from dataclasses import dataclass, field
 
 from tilenode.errors import ParamError
@@ -27,6 +28,22 @@ ROUTER_DEFAULTS: dict[str, object] = {
 }
 
 
+RUNTIME_DEFAULTS = "(rx: (worker_threads: 1))"
+
+
+def use_runtime_defaults() -> None:
+    """Zenoh's thread pools for this process, unless ``ZENOH_RUNTIME`` is set already.
+
+    Zenoh reads ``ZENOH_RUNTIME`` once, when its runtime starts (the first session of
+    the process). Its receive pool has two worker threads by default, and on these
+    machines both woke for every message (~600 wake-ups a second each in a tile). With
+    one, 10 tile processes at 100 Hz used 5.9 instead of 6.6–6.9 % of a core each in one
+    interleaved pair of runs, 6.6 instead of 6.6–6.8 % in another, the machine 2–4
+    points less busy, with no change in lateness.
+    """
+    os.environ.setdefault("ZENOH_RUNTIME", RUNTIME_DEFAULTS)
+
+
 @dataclass(frozen=True)
 class ZenohOptions:
     """Where and how to open a Zenoh session."""
@@ -40,6 +57,7 @@ class ZenohOptions:
     extra: dict[str, object] = field(default_factory=dict)
 
     def to_config(self):  # -> zenoh.Config
+        use_runtime_defaults()
         import zenoh
 
         if self.mode is not None and self.mode not in ("client", "peer", "router"):
