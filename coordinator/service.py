@@ -91,10 +91,10 @@ class Coordinator:
         self._decl = [
             self._clock_pub, self._pattern_pub, self._error_pub, self._roster_pub,
             session.declare_subscriber(k.pattern_set, direct(inbox.callback)),
-            session.declare_queryable(k.pattern, direct(self._on_query)),
-            # answered on the thread that received the query: the array time in the reply
-            # is taken without a hand-over to a Python thread in between
-            session.declare_queryable(k.clock_sync, direct(self._on_sync)),
+            # replies may wait on a congested link (they are reliable): they run on
+            # Zenoh's Python thread for the queryable, never on Zenoh's own threads
+            session.declare_queryable(k.pattern, self._on_query),
+            session.declare_queryable(k.clock_sync, self._on_sync),
             session.liveliness().declare_subscriber(f"{k.prefix}/tile/*/alive",
                                                     direct(inbox.callback), history=True),
             session.liveliness().declare_token(k.coordinator_alive),

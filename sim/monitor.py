@@ -64,13 +64,17 @@ class Monitor:
         k = self.keys
         # states arrive by the thousand: Zenoh queues them without Python, and a thread
         # takes them every DRAIN_PERIOD (a Python callback per sample costs ~10x more)
+        # with exact_arrival the callbacks may be overridden to do I/O (the netns observer
+        # prints every sample): they get Zenoh's Python thread and its queue, never Zenoh's
+        # own threads, which must not block
+        cb = (lambda f: f) if self.exact_arrival else direct
         self._states = self.session.declare_subscriber(
-            k.all_states, direct(self._on_state) if self.exact_arrival
+            k.all_states, self._on_state if self.exact_arrival
             else zenoh.handlers.RingChannel(STATE_QUEUE))
         self._subs = [
             self._states,
-            self.session.declare_subscriber(k.pattern, direct(self._on_pattern)),
-            self.session.declare_subscriber(k.pattern_error, direct(self._on_error)),
+            self.session.declare_subscriber(k.pattern, cb(self._on_pattern)),
+            self.session.declare_subscriber(k.pattern_error, cb(self._on_error)),
         ]
         self._stop = threading.Event()
         if not self.exact_arrival:
@@ -142,7 +146,7 @@ class Monitor:
             self._keep(got, time.monotonic())
 
     def _on_state(self, sample: Any) -> None:
-        """One state on arrival (with ``exact_arrival``; on a Zenoh thread)."""
+        """One state on arrival (with ``exact_arrival``; on Zenoh's Python thread)."""
         self._keep([(str(sample.key_expr), sample.payload.to_bytes())], time.monotonic())
 
     def _keep(self, got: list[tuple[str, bytes]], now: float) -> None:

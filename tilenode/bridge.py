@@ -106,8 +106,8 @@ def direct(fn: Callable[[Any], None]) -> Any:
     subscriber (and per ``get``), woken for every sample: with a dozen subscribers per
     agent that is a dozen threads contending for the GIL, and a thread started for
     every query. ``fn`` must be quick and must never block: :meth:`Inbox.callback` only
-    appends or hands over to the loop; a queryable may reply (non-blocking), nothing
-    may wait on Zenoh there.
+    appends or hands over to the loop. Nothing that may wait (I/O, a reliable reply or
+    put that a congested link can hold up) belongs there.
     """
     import zenoh
 
