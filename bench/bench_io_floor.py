@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import subprocess
 import sys
 import time
+
+from sim.spawn import free_port
 
 _CHILD = r"""
 import json, sys, time
@@ -56,15 +57,9 @@ with zenoh.open(c) as s:
 """
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def run(rate: float, puts: int, size: int, seconds: float) -> dict:
     """CPU (% of one core) of two message-exchanging clients and of a tick-only process."""
-    ep = f"tcp/127.0.0.1:{_free_port()}"
+    ep = f"tcp/127.0.0.1:{free_port()}"
     args = [str(rate), str(puts), str(size), str(seconds)]
     router = subprocess.Popen([sys.executable, "-c", _CHILD, "router", ep, *args, "0"])
     try:

@@ -1,9 +1,10 @@
 """A synchronous observer of a running array: latest tile states, patterns, errors.
 
 Used by ``sim spawn``/``sim demo`` for their tables and by tests and
-benchmarks. Zenoh callbacks run on Zenoh's own threads and only decode and append
-under a lock; without a history, a state is not even decoded until someone reads
-:attr:`Monitor.latest` (a 100-tile array sends thousands a second, a table shows a few).
+benchmarks. States wait in a Zenoh ring buffer that a thread empties every
+DRAIN_PERIOD, and are decoded only when :attr:`Monitor.latest` or
+:attr:`Monitor.history` is read (a 100-tile array sends thousands a second, a table
+shows a few); patterns and errors are decoded on arrival.
 """
 
 from __future__ import annotations
@@ -38,11 +39,11 @@ class Monitor:
         self.lock = threading.RLock()  # re-entrant: `latest` takes it inside `wait_for`
         self._latest: dict[int, dict[str, Any]] = {}
         self._raw: dict[str, bytes] = {}  # key → newest undecoded state
+        self._maxlen = history or 1
         self._history: dict[int, collections.deque[tuple[float, dict[str, Any]]]] = \
-            collections.defaultdict(lambda: collections.deque(maxlen=history or 1))
+            collections.defaultdict(lambda: collections.deque(maxlen=self._maxlen))
         # key → (arrival, payload) not decoded yet: decoding thousands of states a second
         # while a benchmark measures would load the machine it measures
-        self._maxlen = history or 1
         self._pending = self._new_pending()
         self.keep_history = history > 0
         self.patterns: list[dict[str, Any]] = []

@@ -11,7 +11,6 @@ import argparse
 import contextlib
 import json
 import math
-import socket
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -20,6 +19,7 @@ import numpy as np
 import zenoh
 
 from sim import cmd_foxglove, cmd_recording, cmd_topics, cmd_view
+from sim.spawn import free_port
 from sim.tooling.recording import McapSink
 from tilenode import codec, kinematics
 from tilenode.cli_util import run_cli
@@ -27,12 +27,6 @@ from tilenode.keys import Keys
 
 SPACING = 240.0
 MATERIAL = 100.0
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _config(mode: str, port: int) -> zenoh.Config:

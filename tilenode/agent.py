@@ -232,12 +232,11 @@ class Agent:
             now = self.clock()
             self.lateness = now - deadline
             if now >= self._next_sync:
-                # spread over the period by tile (as the ticks are): agents sharing a
-                # process or a router must not all ask the coordinator in the same tick
-                self._next_sync = (self._next_sync if self._next_sync else now + (
-                    self.tick_phase - 1.0) * SYNC_PERIOD) + SYNC_PERIOD
-                if self._next_sync <= now:
-                    self._next_sync = now + SYNC_PERIOD
+                # the next exchange on a grid spread by tile (as the ticks are): agents
+                # sharing a process or a router must not all ask the coordinator at once
+                phase = self.tick_phase
+                self._next_sync = (math.floor(now / SYNC_PERIOD - phase) + 1 + phase) * \
+                    SYNC_PERIOD
                 self._sync_request(now)
             if sched.missed(now):
                 self.stats["overruns"] += 1
