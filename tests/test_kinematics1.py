@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from tilenode import kinematics as kin
 from tilenode.kinematics1 import alpha1, corners1, forward1, inverse1
 from tilenode.patterns import SinePattern
+from tilenode.ramps import blend1, blend_poses
 
 theta = st.tuples(*[st.floats(0.0, 7 * math.pi / 18)] * 3)
 pose = st.tuples(st.floats(-math.pi, math.pi), st.floats(-0.6, 0.6), st.floats(20.0, 125.0))
@@ -53,3 +54,12 @@ def test_forward1_of_unknown_legs_is_nan() -> None:
 def test_sine_pose1_matches_pose(t, k) -> None:
     p = SinePattern(f_s=0.3, f_h=0.7, p_s=1.0, p_h=-0.4, h_max=10.0, delta=0.5)
     assert np.allclose(p.pose1(t, k), p.pose(t, k), atol=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(pose, pose, st.floats(-0.5, 1.5))
+def test_blend1_matches_blend_poses(pa, pb, w) -> None:
+    got, want = blend1(pa, pb, w), blend_poses(np.array(pa), np.array(pb), w)
+    # δ is an angle: compare it on the circle (±π are the same direction)
+    assert abs(math.remainder(got[0] - float(want[0]), 2 * math.pi)) < 1e-9
+    assert got[1:] == pytest.approx(tuple(want[1:]), abs=1e-9)

@@ -34,7 +34,7 @@ from tilenode.kinematics1 import (
     shifted,
 )
 from tilenode.patterns import Versioned, phase_index
-from tilenode.ramps import blend_poses, smoothstep, trapezoid_step
+from tilenode.ramps import blend1, smoothstep, trapezoid_step
 
 Array = NDArray[np.float64]
 
@@ -195,18 +195,25 @@ class Controller:
         """Target pose at array time t from the versions in force (blended)."""
         while self.pending and self.pending[0].apply_at <= t:
             nxt = self.pending.pop(0)
-            self.previous = self.current if self.current and nxt.apply_at > t - 1.0 else None
+            self.previous = self.current if self.current and \
+                nxt.apply_at > t - self.config.blend else None
             self.current = nxt
         if self.current is None:
             return None
-        pose = self._pose_of(self.current, t)
-        if self.previous is not None:
-            w = (t - self.current.apply_at) / self.config.blend
-            if w >= 1.0:
-                self.previous = None
-            else:
-                pose = blend_poses(self._pose_of(self.previous, t), pose, smoothstep(w))
-        return pose
+        if self.previous is not None and t - self.current.apply_at >= self.config.blend:
+            self.previous = None
+        return np.array(self._blended(t, self.current, self.previous))
+
+    def _blended(self, t: float, current: Versioned, previous: Versioned | None,
+                 ) -> tuple[float, float, float]:
+        """``current``'s pose at t, blended from ``previous``'s while the blend lasts."""
+        pose = current.pattern.pose1(t, self._k(current))
+        if previous is None:
+            return pose
+        w = (t - current.apply_at) / self.config.blend
+        if w >= 1.0:
+            return pose
+        return blend1(previous.pattern.pose1(t, self._k(previous)), pose, smoothstep(w))
 
     @property
     def k(self) -> float:
@@ -218,9 +225,6 @@ class Controller:
         if k is None:
             k = self._k_cache[v.version] = float(phase_index(self.index, float(v.pattern.delta)))
         return k
-
-    def _pose_of(self, v: Versioned, t: float) -> Array:
-        return np.array(v.pattern.pose1(t, self._k(v)))
 
     def tick(self, t: float, dt: float, theta_meas: Array, neighbours: dict[str, Neighbour],
              meas_pose: Array | None = None) -> TickResult:
@@ -271,13 +275,17 @@ class Controller:
                           alphas, why, version)
 
     def pattern_pose_peek(self, t: float) -> Array | None:
-        """Target at a future time without consuming pending versions."""
+        """Target at a future time, blended as :meth:`pattern_pose` will give it, without
+        consuming pending versions (what the tile shares as its next pose)."""
         if self.current is None:
             return None
-        versions = [self.current, *self.pending]
-        cur = [v for v in versions if v.apply_at <= t]
-        v = cur[-1] if cur else self.current
-        return self._pose_of(v, t)
+        cur, prev = self.current, self.previous
+        for nxt in self.pending:
+            if nxt.apply_at > t:
+                break
+            prev = cur if nxt.apply_at > t - self.config.blend else None
+            cur = nxt
+        return np.array(self._blended(t, cur, prev))
 
     # ----- helpers ------------------------------------------------------
     def _arm_ramp(self, t: float, theta_t: Array) -> Array:

@@ -1,13 +1,16 @@
 """Smooth transitions in pose and leg space. Pure functions.
 
 * :func:`blend_poses` mixes two poses through their tilt vectors, so a change
-  of travel direction Δ also blends smoothly.
+  of travel direction Δ also blends smoothly; :func:`blend1` is the same for one
+  pair of poses in plain floats (the agents' per-tick path).
 * :func:`smoothstep` is the C¹ weight used for blends.
 * :func:`trapezoid_step` moves leg angles towards a fixed target with bounded
   speed and acceleration (used for the ramp to rest).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,6 +53,29 @@ def blend_poses(a: ArrayLike, b: ArrayLike, w: float) -> Array:
     v = (1 - w) * tilt_vector(pa) + w * tilt_vector(pb)
     r = (1 - w) * pa[..., 2] + w * pb[..., 2]
     return from_tilt_vector(v, r, float(np.ravel(pb[..., 0])[0]))
+
+
+def blend1(a: tuple[float, float, float], b: tuple[float, float, float], w: float,
+           ) -> tuple[float, float, float]:
+    """:func:`blend_poses` for one pair of poses (δ, φ, r) in plain floats.
+
+    Numpy's per-call cost is most of the work for one pose, and an agent blends every
+    tick for a second after each pattern change.
+    """
+    if w <= 0.0:
+        return a
+    if w >= 1.0:
+        return b
+    u = 1.0 - w
+    vx = u * a[1] * math.cos(a[0]) + w * b[1] * math.cos(b[0])
+    vy = u * a[1] * math.sin(a[0]) + w * b[1] * math.sin(b[0])
+    r = u * a[2] + w * b[2]
+    hint = b[0]
+    phi = math.hypot(vx, vy)
+    delta = math.atan2(vy, vx) if phi > 1e-12 else hint
+    if math.cos(delta - hint) < 0:
+        delta, phi = delta + math.pi, -phi
+    return ((delta + math.pi) % (2 * math.pi) - math.pi, phi, r)
 
 
 def trapezoid_step(
