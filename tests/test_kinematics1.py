@@ -10,7 +10,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tilenode import kinematics as kin
-from tilenode.kinematics1 import alpha1, corners1, forward1, inverse1
+from tilenode.kinematics1 import (
+    alpha1,
+    alpha_corners,
+    alpha_facing,
+    corners1,
+    facing_plan,
+    forward1,
+    inverse1,
+    shifted,
+)
 from tilenode.patterns import SinePattern
 from tilenode.ramps import blend1, blend_poses
 
@@ -63,3 +72,39 @@ def test_blend1_matches_blend_poses(pa, pb, w) -> None:
     # δ is an angle: compare it on the circle (±π are the same direction)
     assert abs(math.remainder(got[0] - float(want[0]), 2 * math.pi)) < 1e-9
     assert got[1:] == pytest.approx(tuple(want[1:]), abs=1e-9)
+
+
+wide_pose = st.tuples(st.floats(-math.pi, math.pi), st.floats(-1.2, 1.2), st.floats(0.0, 200.0))
+axis_offset = st.sampled_from([1.0, -1.0]).flatmap(
+    lambda sign: st.floats(0.0, 400.0).flatmap(
+        lambda d: st.sampled_from([(sign * d, 0.0), (0.0, sign * d), (sign * d, 0.5 * d)])))
+
+
+@settings(max_examples=1000, deadline=None)
+@given(wide_pose, wide_pose, axis_offset, st.floats(0.0, 20.0))
+def test_alpha_facing_is_exactly_the_full_search(pa, pb, off, height) -> None:
+    """Any poses (steep, overlapping, level), any grid or diagonal offset: bit-identical."""
+    ca = corners1(pa, 150.0, height)
+    cb = shifted(corners1(pb, 150.0, height), off)
+    want = alpha_corners(ca, cb)
+    got = alpha_facing(ca, cb, facing_plan(off))
+    assert got == want or (math.isnan(got) and math.isnan(want))
+
+
+def test_alpha_facing_takes_the_short_path_for_grid_neighbours(monkeypatch) -> None:
+    import tilenode.kinematics1 as k1
+
+    def full_search(*args):
+        raise AssertionError("fell back to the full search")
+
+    monkeypatch.setattr(k1, "alpha_corners", full_search)
+    # level neighbours 240 mm apart on each side: the facing edges decide, α = D − edge
+    for off in [(240.0, 0.0), (-240.0, 0.0), (0.0, 240.0), (0.0, -240.0)]:
+        plan = facing_plan(off)
+        assert plan is not None
+        ca, cb = corners1((0.0, 0.0, 70.0)), shifted(corners1((0.0, 0.0, 70.0)), off)
+        assert alpha_facing(ca, cb, plan) == pytest.approx(90.0, abs=1e-9)
+        # and tilted as the patterns tilt them
+        ca, cb = corners1((0.0, 0.3, 70.0)), shifted(corners1((0.0, -0.3, 85.0)), off)
+        assert 0.0 < alpha_facing(ca, cb, plan) < 150.0
+    assert facing_plan((170.0, 170.0)) is None

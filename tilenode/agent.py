@@ -103,6 +103,7 @@ class Agent:
         self.links: dict[str, LinkSpec] = config.array.links_of(config.index)
         # the facing port key of each link → its direction (looked up per message)
         self._facing = {self.keys.facing(config.index, d): d for d in self.links}
+        self._cmd_key = self.keys.tile_cmd(config.tile_id)
         self.expected = set(config.array.links_of(config.index, known_only=True)) if \
             config.array.tiles else set()
         self.controller = Controller(self.links, config.control, config.geometry, config.index)
@@ -360,6 +361,10 @@ class Agent:
     def _handle(self, msg: Message, now: float) -> None:
         k = self.keys
         try:
+            d = self._facing.get(msg.key)
+            if d is not None:  # the neighbour links: nearly every message, so first
+                self._on_link(d, codec.decode_map(msg.payload, check_keys=False), msg.received)
+                return
             if msg.key.endswith("/alive"):
                 self._on_alive(msg)
                 return
@@ -378,10 +383,8 @@ class Agent:
                         self.controller.reset_patterns()
                     self._pattern_epoch = epoch
                 self.controller.offer_pattern(Versioned.from_dict(data))
-            elif msg.key in (k.arm, k.tile_cmd(self.config.tile_id)):
+            elif msg.key in (k.arm, self._cmd_key):
                 self._on_command(data, now)
-            else:
-                self._on_link(msg.key, data, msg.received)
         except (ParamError, KeyError, TypeError, ValueError) as e:
             self.stats["bad_messages"] += 1
             self._last_error = f"{msg.key}: {e}"
@@ -440,10 +443,8 @@ class Agent:
                                  str(e)) from e
             self._pubs[d].put(payload)
 
-    def _on_link(self, key: str, data: dict[str, Any], received: float) -> None:
-        d = self._facing.get(key)
-        if d is None:
-            return
+    def _on_link(self, d: str, data: dict[str, Any], received: float) -> None:
+        """A message on the port of the neighbour in direction ``d``."""
         fwd = data.get("fwd")
         if fwd is not None:
             # a forwarded command travels alone (no poses): it says nothing about the
@@ -457,13 +458,16 @@ class Agent:
                 self._forward({**fwd, "dir": out})
             if "meas" not in data:
                 return
-        pose = _pose(data.get("meas"))
-        nxt = _pose(data.get("next", data.get("meas")))
-        now = received
+        meas = data.get("meas")
+        pose = _pose(meas)
+        nxt = _pose(data.get("next", meas))
         prev = self.neighbours.get(d)
-        if prev is None or now - prev.heard > self.config.neighbour_timeout or not prev.alive:
-            self._steady_since[d] = now
-        self.neighbours[d] = Neighbour(nxt, pose, str(data.get("mode", ""))[:20], now)
+        if prev is None or received - prev.heard > self.config.neighbour_timeout or \
+                not prev.alive:
+            self._steady_since[d] = received
+        mode = data.get("mode", "")
+        self.neighbours[d] = Neighbour(nxt, pose, mode[:20] if isinstance(mode, str) else
+                                       str(mode)[:20], received)
         self._nb_alive.setdefault(d, True)
 
     def _on_alive(self, msg: Message) -> None:
@@ -518,6 +522,12 @@ class Agent:
 
 
 def _pose(v: Any) -> tuple[float, float, float]:
+    if type(v) is list and len(v) == 3:
+        a, b, c = v
+        # the usual case (three floats from a tile) without the general checks
+        if type(a) is float and type(b) is float and type(c) is float and \
+                math.isfinite(a) and math.isfinite(b) and math.isfinite(c):
+            return (a, b, c)
     if not (isinstance(v, list) and len(v) == 3 and all(codec.finite(x) for x in v)):
         raise ParamError("pose", v, "[delta, phi, r] finite numbers")
     return (float(v[0]), float(v[1]), float(v[2]))

@@ -13,13 +13,14 @@ import asyncio
 import collections
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 
-@dataclass(frozen=True)
-class Message:
-    """One received sample: key, payload bytes, arrival time (the inbox clock, s) and kind."""
+class Message(NamedTuple):
+    """One received sample: key, payload bytes, arrival time (the inbox clock, s) and kind.
+
+    A named tuple: every tick builds several, and a frozen dataclass costs twice as much.
+    """
 
     key: str
     payload: bytes

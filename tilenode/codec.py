@@ -34,6 +34,11 @@ def decode(data: bytes) -> Any:
         raise ParamError("payload", f"{len(data)} bytes", f"at most {MAX_PAYLOAD} bytes")
     if not data:
         raise ParamError("payload", "empty", "a JSON object or a msgpack map")
+    if 0x80 <= data[0] <= 0x8F:  # a msgpack map of up to 15 entries: what tiles send
+        try:
+            return msgpack.unpackb(data, raw=False, strict_map_key=False)
+        except Exception:  # not msgpack after all: the general path says why
+            pass
     head = data.lstrip()[:1]
     if head in (b"{", b"[", b'"') or head.isdigit():
         try:
@@ -50,14 +55,19 @@ def decode(data: bytes) -> Any:
                          f"undecodable: {type(e).__name__}") from e
 
 
-def decode_map(data: bytes) -> dict[str, Any]:
-    """Decode a payload that must be a map with string keys."""
+def decode_map(data: bytes, check_keys: bool = True) -> dict[str, Any]:
+    """Decode a payload that must be a map with string keys.
+
+    ``check_keys=False`` skips the key check, for a consumer that only looks keys up by
+    name (a key of another type is then simply never found).
+    """
     obj = decode(data)
     if not isinstance(obj, dict):
         raise ParamError("payload", type(obj).__name__, "a JSON object or msgpack map")
-    for k in obj:
-        if not isinstance(k, str):
-            raise ParamError("key", k, "string keys")
+    if check_keys:
+        for k in obj:
+            if not isinstance(k, str):
+                raise ParamError("key", k, "string keys")
     return obj
 
 

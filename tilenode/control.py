@@ -25,9 +25,9 @@ from numpy.typing import NDArray
 from tilenode.arrayspec import LinkSpec
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.kinematics1 import (
-    alpha1,
-    alpha_corners,
+    alpha_facing,
     corners1,
+    facing_plan,
     floats3,
     forward1,
     inverse1,
@@ -129,6 +129,7 @@ class Controller:
         self._resting = False
         self.armed = False
         self._k_cache: dict[int, float] = {}
+        self._plans = {d: facing_plan(ln.offset) for d, ln in links.items()}
 
     # ----- inputs -------------------------------------------------------
     def reset_patterns(self) -> None:
@@ -312,12 +313,14 @@ class Controller:
 
     def _alphas(self, pose: Array, neighbours: dict[str, Neighbour]) -> dict[str, float]:
         out = {}
-        g = self.geometry
+        e, h = self.geometry.plate_edge, self.geometry.plate_height
+        mine = corners1(floats3(pose), e, h)
         for d, nb in neighbours.items():
             link = self.links.get(d)
             if link is None:
                 continue
-            out[d] = alpha1(pose, nb.pose, link.offset, g.plate_edge, g.plate_height)
+            theirs = shifted(corners1(floats3(nb.pose), e, h), link.offset)
+            out[d] = alpha_facing(mine, theirs, self._plans[d])
         return out
 
     def _safe_choice(self, pose: Array, neighbours: dict[str, Neighbour],
@@ -332,14 +335,21 @@ class Controller:
         # plain floats: this runs every tick, and numpy scalars make each operation slower
         # an active neighbour will be at its shared next pose; any other may still be anywhere
         # between its current pose and that. Their corners once per tick, in our frame.
-        theirs = [[shifted(corners1(o, e, h), self.links[d].offset)
-                   for o in _distinct(floats3(neighbours[d].next_pose),
-                                      floats3(neighbours[d].pose))] for d in dirs]
+        plans = self._plans
+        theirs = [(plans[d], [shifted(corners1(o, e, h), self.links[d].offset)
+                              for o in _distinct(floats3(neighbours[d].next_pose),
+                                                 floats3(neighbours[d].pose))]) for d in dirs]
         limit = [self.links[d].material + self.config.tolerance + 1e-9 for d in dirs]
 
         def worst_alpha(cand: tuple[float, float, float]) -> list[float]:  # worst α per link
             mine = corners1(cand, e, h)
-            return [max(alpha_corners(mine, cb) for cb in cs) for cs in theirs]
+            out = []
+            for plan, cs in theirs:
+                a = alpha_facing(mine, cs[0], plan)
+                if len(cs) > 1:
+                    a = max(a, alpha_facing(mine, cs[1], plan))
+                out.append(a)
+            return out
 
         def safe(worst: list[float]) -> bool:
             return all(a <= lim for a, lim in zip(worst, limit, strict=True))

@@ -101,8 +101,8 @@ def corners1(pose: Pose | list[float], edge: float = 150.0, height: float = 0.0,
 def alpha1(pose_a: Pose | list[float], pose_b: Pose | list[float],
            offset: tuple[float, float], edge: float = 150.0, height: float = 0.0) -> float:
     """α (mm) between two tiles, as :func:`tilenode.kinematics.alpha` for one pair."""
-    return alpha_corners(corners1(pose_a, edge, height),
-                         shifted(corners1(pose_b, edge, height), offset))
+    return alpha_facing(corners1(pose_a, edge, height),
+                        shifted(corners1(pose_b, edge, height), offset), facing_plan(offset))
 
 
 def shifted(corners: list[Vec], offset: tuple[float, float]) -> list[Vec]:
@@ -133,3 +133,63 @@ def alpha_corners(ca: list[Vec], cb: list[Vec]) -> float:
         if s < best_sum:
             best_sum, bi, bj = s, i, j
     return max(d[bi], d[bj])
+
+
+#: How :func:`alpha_facing` finds the facing edges of one link (see :func:`facing_plan`).
+FacingPlan = tuple[int, float, int, int, int, int, int, int, int, int, bool]
+
+
+def facing_plan(offset: tuple[float, float]) -> FacingPlan | None:
+    """For a base offset along a grid axis, which corners face each other; else None.
+
+    Returns (axis, sign, this tile's facing corners ×2, its back corners ×2, the
+    neighbour's facing corners ×2, its back corners ×2, whether the straight facing
+    matching comes before the crossed one in :func:`alpha_corners`' search order).
+    """
+    dx, dy = offset
+    if dy == 0.0 and dx != 0.0:
+        axis, sign = 0, (1.0 if dx > 0 else -1.0)
+    elif dx == 0.0 and dy != 0.0:
+        axis, sign = 1, (1.0 if dy > 0 else -1.0)
+    else:
+        return None
+    bit = 1 if axis == 0 else 2  # corner index bit 0 is sx, bit 1 is sy (see corners1)
+    front = [i for i in range(4) if bool(i & bit) == (sign > 0)]
+    back = [i for i in range(4) if i not in front]
+    (a0, a1), (b0, b1) = front, back  # the neighbour's facing corners are our back ones
+    straight = tuple(sorted((a0 * 4 + b0, a1 * 4 + b1)))
+    crossed = tuple(sorted((a0 * 4 + b1, a1 * 4 + b0)))
+    order = [tuple(sorted(m)) for m in _FLAT]
+    return (axis, sign, a0, a1, back[0], back[1], b0, b1, front[0], front[1],
+            order.index(straight) < order.index(crossed))
+
+
+def alpha_facing(ca: list[Vec], cb: list[Vec], plan: FacingPlan | None) -> float:
+    """:func:`alpha_corners`, exactly, by the facing edges when they provably win.
+
+    Every other edge pairing matches at least one corner that does not face the other
+    tile; projected on the link axis, such a pair is at least ``lo_back`` apart and any
+    pair at least ``lo_any``. When the best facing matching is shorter than
+    ``lo_back + lo_any`` it is the shortest of all, so its α is the answer; otherwise
+    (close or steeply tilted tiles) the full search decides. Half the time of the full
+    search, which every tile runs a dozen times a tick.
+    """
+    if plan is None:
+        return alpha_corners(ca, cb)
+    axis, sign, a0, a1, an0, an1, b0, b1, bn0, bn1, straight_first = plan
+    pa0, pa1, qb0, qb1 = ca[a0], ca[a1], cb[b0], cb[b1]
+    d00, d11 = math.dist(pa0, qb0), math.dist(pa1, qb1)
+    d01, d10 = math.dist(pa0, qb1), math.dist(pa1, qb0)
+    s1, s2 = d00 + d11, d01 + d10
+    front_a = max(sign * pa0[axis], sign * pa1[axis])
+    back_a = max(sign * ca[an0][axis], sign * ca[an1][axis])
+    front_b = min(sign * qb0[axis], sign * qb1[axis])
+    back_b = min(sign * cb[bn0][axis], sign * cb[bn1][axis])
+    near_a, near_b = max(front_a, back_a), min(front_b, back_b)
+    lo_any = max(0.0, near_b - near_a)
+    lo_back = min(back_b - near_a, near_b - back_a)
+    if min(s1, s2) < lo_back + lo_any:
+        if s1 < s2 or (s1 == s2 and straight_first):
+            return max(d00, d11)
+        return max(d01, d10)
+    return alpha_corners(ca, cb)
