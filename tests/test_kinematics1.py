@@ -51,6 +51,7 @@ def test_inverse1_matches_inverse(p) -> None:
 def test_alpha1_and_corners1_match(pa, pb, off, height) -> None:
     assert np.allclose(corners1(pa, 150.0, height), kin.plate_corners(np.array(pa), 150.0,
                                                                       height), atol=1e-9)
+    assert corners1(pb, 150.0, height, off) == shifted(corners1(pb, 150.0, height), off)
     assert alpha1(pa, pb, off, 150.0, height) == pytest.approx(
         float(kin.alpha(np.array(pa), np.array(pb), off, 150.0, height)), abs=1e-9)
 

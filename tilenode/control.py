@@ -31,7 +31,6 @@ from tilenode.kinematics1 import (
     floats3,
     forward1,
     inverse1,
-    shifted,
 )
 from tilenode.patterns import Versioned, phase_index
 from tilenode.ramps import blend1, smoothstep, trapezoid_step
@@ -319,7 +318,7 @@ class Controller:
             link = self.links.get(d)
             if link is None:
                 continue
-            theirs = shifted(corners1(floats3(nb.pose), e, h), link.offset)
+            theirs = corners1(floats3(nb.pose), e, h, link.offset)
             out[d] = alpha_facing(mine, theirs, self._plans[d])
         return out
 
@@ -336,7 +335,7 @@ class Controller:
         # an active neighbour will be at its shared next pose; any other may still be anywhere
         # between its current pose and that. Their corners once per tick, in our frame.
         plans = self._plans
-        theirs = [(plans[d], [shifted(corners1(o, e, h), self.links[d].offset)
+        theirs = [(plans[d], [corners1(o, e, h, self.links[d].offset)
                               for o in _distinct(floats3(neighbours[d].next_pose),
                                                  floats3(neighbours[d].pose))]) for d in dirs]
         limit = [self.links[d].material + self.config.tolerance + 1e-9 for d in dirs]

@@ -85,17 +85,22 @@ _MATCHINGS = tuple((ea, eb, swap) for ea in _EDGES for eb in _EDGES for swap in 
 
 
 def corners1(pose: Pose | list[float], edge: float = 150.0, height: float = 0.0,
-             ) -> list[Vec]:
-    """Plate corners (mm, base frame), ordered (−,−), (+,−), (−,+), (+,+)."""
+             offset: tuple[float, float] = (0.0, 0.0)) -> list[Vec]:
+    """Plate corners (mm, base frame), ordered (−,−), (+,−), (−,+), (+,+); with ``offset``
+    (dx, dy) in mm, moved by it as :func:`shifted` does (same arithmetic)."""
     delta, phi, r = pose
     cd, sd, c, s = math.cos(delta), math.sin(delta), math.cos(phi), math.sin(phi)
     v, h = 1.0 - c, edge / 2.0
     sh, ch = math.sin(phi / 2.0), math.cos(phi / 2.0)
-    xa = ((c + sd * sd * v) * h, -sd * cd * v * h, -cd * s * h)
-    ya = (-sd * cd * v * h, (c + cd * cd * v) * h, -sd * s * h)
+    ax, ay, az = (c + sd * sd * v) * h, -sd * cd * v * h, -cd * s * h
+    bx, by, bz = -sd * cd * v * h, (c + cd * cd * v) * h, -sd * s * h
     cx, cy, cz = (r * sh + height * s) * cd, (r * sh + height * s) * sd, r * ch + height * c
-    return [(cx + sx * xa[0] + sy * ya[0], cy + sx * xa[1] + sy * ya[1],
-             cz + sx * xa[2] + sy * ya[2]) for sx, sy in _SIGNS]
+    ox, oy = offset
+    # unrolled over the corner signs (x ± a ± b equals x + (±1)·a + (±1)·b exactly)
+    return [(cx - ax - bx + ox, cy - ay - by + oy, cz - az - bz),
+            (cx + ax - bx + ox, cy + ay - by + oy, cz + az - bz),
+            (cx - ax + bx + ox, cy - ay + by + oy, cz - az + bz),
+            (cx + ax + bx + ox, cy + ay + by + oy, cz + az + bz)]
 
 
 def alpha1(pose_a: Pose | list[float], pose_b: Pose | list[float],
@@ -178,18 +183,25 @@ def alpha_facing(ca: list[Vec], cb: list[Vec], plan: FacingPlan | None) -> float
         return alpha_corners(ca, cb)
     axis, sign, a0, a1, an0, an1, b0, b1, bn0, bn1, straight_first = plan
     pa0, pa1, qb0, qb1 = ca[a0], ca[a1], cb[b0], cb[b1]
-    d00, d11 = math.dist(pa0, qb0), math.dist(pa1, qb1)
-    d01, d10 = math.dist(pa0, qb1), math.dist(pa1, qb0)
+    dist = math.dist
+    d00, d11, d01, d10 = dist(pa0, qb0), dist(pa1, qb1), dist(pa0, qb1), dist(pa1, qb0)
     s1, s2 = d00 + d11, d01 + d10
-    front_a = max(sign * pa0[axis], sign * pa1[axis])
-    back_a = max(sign * ca[an0][axis], sign * ca[an1][axis])
-    front_b = min(sign * qb0[axis], sign * qb1[axis])
-    back_b = min(sign * cb[bn0][axis], sign * cb[bn1][axis])
-    near_a, near_b = max(front_a, back_a), min(front_b, back_b)
-    lo_any = max(0.0, near_b - near_a)
-    lo_back = min(back_b - near_a, near_b - back_a)
-    if min(s1, s2) < lo_back + lo_any:
+    # conditional expressions, not min/max: a dozen builtin calls cost more than the rest
+    x, y = sign * pa0[axis], sign * pa1[axis]
+    front_a = x if x > y else y
+    x, y = sign * ca[an0][axis], sign * ca[an1][axis]
+    back_a = x if x > y else y
+    x, y = sign * qb0[axis], sign * qb1[axis]
+    front_b = x if x < y else y
+    x, y = sign * cb[bn0][axis], sign * cb[bn1][axis]
+    back_b = x if x < y else y
+    near_a = front_a if front_a > back_a else back_a
+    near_b = front_b if front_b < back_b else back_b
+    lo_any = near_b - near_a if near_b > near_a else 0.0
+    x, y = back_b - near_a, near_b - back_a
+    lo_back = x if x < y else y
+    if (s1 if s1 < s2 else s2) < lo_back + lo_any:
         if s1 < s2 or (s1 == s2 and straight_first):
-            return max(d00, d11)
-        return max(d01, d10)
+            return d00 if d00 >= d11 else d11
+        return d01 if d01 >= d10 else d10
     return alpha_corners(ca, cb)

@@ -17,6 +17,7 @@ Backends implement the private hooks ``_open``, ``_close``, ``_command``,
 from __future__ import annotations
 
 import abc
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,9 +67,15 @@ class Backend(abc.ABC):
     def command(self, theta: ArrayLike) -> Array:
         """Send leg-angle setpoints (rad, shape (3,)); returns what was sent after clamping."""
         th = np.asarray(theta, dtype=float)
-        if th.shape != (3,) or not np.all(np.isfinite(th)):
+        if th.shape != (3,):
             raise ParamError("theta", th.tolist(), "three finite leg angles in rad")
-        th = np.clip(th, self.geometry.theta_min, self.geometry.theta_max)
+        a, b, c = th.tolist()
+        # plain floats: numpy's isfinite and clip cost more than the rest of the command
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+            raise ParamError("theta", [a, b, c], "three finite leg angles in rad")
+        lo, hi = self.geometry.theta_min, self.geometry.theta_max
+        th = np.array([lo if a < lo else hi if a > hi else a, lo if b < lo else hi if b > hi
+                       else b, lo if c < lo else hi if c > hi else c])
         self._command(th)
         return th
 
