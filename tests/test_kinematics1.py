@@ -20,7 +20,7 @@ from tilenode.kinematics1 import (
     inverse1,
     shifted,
 )
-from tilenode.patterns import SinePattern
+from tilenode.patterns import SinePattern, StatesPattern
 from tilenode.ramps import blend1, blend_poses
 
 theta = st.tuples(*[st.floats(0.0, 7 * math.pi / 18)] * 3)
@@ -109,3 +109,10 @@ def test_alpha_facing_takes_the_short_path_for_grid_neighbours(monkeypatch) -> N
         ca, cb = corners1((0.0, 0.3, 70.0)), shifted(corners1((0.0, -0.3, 85.0)), off)
         assert 0.0 < alpha_facing(ca, cb, plan) < 150.0
     assert facing_plan((170.0, 170.0)) is None
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(0, 200), st.floats(-6, 6), st.floats(0.2, 10.0), st.floats(0.0, 8.0))
+def test_states_pose1_matches_pose(t, k, t_s, vib_f) -> None:
+    p = StatesPattern(t_s=t_s, vib_f=vib_f, rate_phi=0.8, rate_r=40.0, delta=0.3)
+    assert np.allclose(p.pose1(t, k), p.pose(t, k), atol=1e-9)

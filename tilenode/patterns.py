@@ -232,9 +232,26 @@ class StatesPattern:
         return np.stack(np.broadcast_arrays(np.asarray(self.delta, float), phi, r), axis=-1)
 
     def pose1(self, t: float, k: float = 0.0) -> tuple[float, float, float]:
-        """:meth:`pose` for one scalar time and phase index."""
-        p = self.pose(t, k)
-        return (float(p[0]), float(p[1]), float(p[2]))
+        """:meth:`pose` for one scalar time and phase index, in plain ``math`` (hot path)."""
+        n = math.floor(t / self.t_s)
+        tau = t - n * self.t_s
+        # round half to even, as np.round
+        cur = (n + 3 * round(k)) % 6
+        prev = (cur - 1) % 6
+        phi_a, phi_b = self._tilt1(prev), self._tilt1(cur)
+        r_a, r_b = self._height1(prev), self._height1(cur)
+        need = max(abs(phi_b - phi_a) / self.rate_phi, abs(r_b - r_a) / self.rate_r)
+        w = min(max(tau / need, 0.0), 1.0) if need > 0 else 1.0
+        phi = phi_a + (phi_b - phi_a) * w
+        r = r_a + (r_b - r_a) * w + self.vib_a * math.sin(TWO_PI * self.vib_f * t)
+        return (float(self.delta), phi, r)
+
+    def _tilt1(self, i: int) -> float:
+        sel = STATE_TABLE[i][0]
+        return (self.phi_f if sel == 1 else 0.0) - (self.phi_b if sel == -1 else 0.0)
+
+    def _height1(self, i: int) -> float:
+        return self.r_h if STATE_TABLE[i][1] == 1 else self.r_l
 
     def period(self) -> float:
         """Common period (s): the 6-state cycle and the vibration."""
