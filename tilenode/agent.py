@@ -39,8 +39,6 @@ log = logging.getLogger(__name__)
 STEADY = 0.3
 #: s between timestamped clock exchanges with the coordinator
 SYNC_PERIOD = 0.5
-#: s: asyncio's timers fire on epoll's millisecond grid, up to this much late
-_EPOLL_RESOLUTION = 0.0011
 
 
 @dataclass(frozen=True)
@@ -215,21 +213,24 @@ class Agent:
         dt = 1.0 / self.config.control.rate_hz
         sched = Deadlines(dt, self.clock(), self.tick_phase)
         overruns = 0
-        # asyncio wakes timers on whole milliseconds (epoll), up to 1 ms late; an agent
-        # alone in its process sleeps the last stretch precisely (nothing else waits on
-        # its loop), agents sharing a loop must not block each other
-        coarse = _EPOLL_RESOLUTION if precise else 0.0
         while not stop.is_set():
             deadline = sched.next_deadline(self.clock(), self.sync.offset)
             self._deadline = deadline
             wait = deadline - self.clock()
-            if wait > 0:
-                await asyncio.sleep(max(0.0, wait - coarse))  # stop is seen within one tick
-                rest = deadline - self.clock()
-                if precise and rest > 0:
-                    time.sleep(rest)
-                if stop.is_set():
-                    break
+            if precise:
+                # an agent alone in its process sleeps precisely and once: asyncio wakes
+                # timers on epoll's whole milliseconds (up to 1 ms late), and nothing else
+                # waits on this loop between ticks (Zenoh's threads fill the inbox, the
+                # serial backend has its own thread); the loop runs once a tick for
+                # signals and requests, so stop is seen within one tick
+                if wait > 0:
+                    time.sleep(wait)
+                await asyncio.sleep(0)
+            elif wait > 0:
+                # agents sharing a loop must not block each other
+                await asyncio.sleep(wait)
+            if stop.is_set():
+                break
             now = self.clock()
             self.lateness = now - deadline
             if now >= self._next_sync:
