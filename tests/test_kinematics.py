@@ -135,3 +135,23 @@ def test_tilting_away_stretches_and_towards_relaxes() -> None:
 def test_increase_factor() -> None:
     assert kin.increase_factor(240) == pytest.approx((480 + 150) / 450)
     assert kin.increase_factor(150) == pytest.approx(1.0)
+
+
+def test_alpha_facing_shortcut_equals_the_full_search() -> None:
+    """The vectorised α takes the facing edges where they provably win; on random steep,
+    overlapping, grid and diagonal pairs it equals the full 32-matching search exactly."""
+    rng = np.random.default_rng(7)
+    n = 20000
+    pa = np.stack([rng.uniform(-3.2, 3.2, n), rng.uniform(-1.2, 1.2, n),
+                   rng.uniform(0, 200, n)], -1)
+    pb = np.stack([rng.uniform(-3.2, 3.2, n), rng.uniform(-1.2, 1.2, n),
+                   rng.uniform(0, 200, n)], -1)
+    d = rng.uniform(0, 400, n) * rng.choice([-1, 1], n)
+    kind = rng.integers(0, 3, n)
+    off = np.stack([np.where(kind == 1, 0.0, d),
+                    np.where(kind == 0, 0.0, np.where(kind == 1, d, 0.5 * d))], -1)
+    ca, cb = kin.plate_corners(pa), kin.plate_corners(pb)
+    cb[..., :2] += off[:, None, :]
+    _, short = kin._alpha_facing(ca, cb, off)
+    assert 0.1 < short.mean() < 0.9  # both paths are exercised
+    assert np.array_equal(kin.alpha(pa, pb, off), kin._alpha_search(ca, cb))

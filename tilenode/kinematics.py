@@ -159,7 +159,6 @@ def plate_centre(pose: ArrayLike) -> Array:
 _CORNER_SIGNS = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype=float)
 # Edges as corner pairs: south (y−), east (x+), north (y+), west (x−).
 _EDGES = np.array([[0, 1], [1, 3], [2, 3], [0, 2]])
-_CORNER_MIX = np.concatenate([_CORNER_SIGNS, np.ones((4, 1))], axis=1)  # (sx, sy, 1)
 
 
 def plate_corners(pose: ArrayLike, edge: float = 150.0, height: float = 0.0) -> Array:
@@ -186,8 +185,9 @@ def plate_corners(pose: ArrayLike, edge: float = 150.0, height: float = 0.0) -> 
     vecs[..., 2, 0] = (r * sh + height * s) * cd
     vecs[..., 2, 1] = (r * sh + height * s) * sd
     vecs[..., 2, 2] = r * ch + height * c
-    # corners = centre ± x axis ± y axis, as one small matrix product
-    return np.einsum("cj,...jk->...ck", _CORNER_MIX, vecs)
+    # corners = centre ± x axis ± y axis (broadcast: einsum was half the cost of α here)
+    sx, sy = _CORNER_SIGNS[:, 0:1], _CORNER_SIGNS[:, 1:2]
+    return (sx * vecs[..., None, 0, :] + sy * vecs[..., None, 1, :]) + vecs[..., None, 2, :]
 
 
 def _matchings() -> tuple[NDArray[np.intp], NDArray[np.intp]]:
@@ -235,13 +235,61 @@ def alpha(
         ca = plate_corners(pa[sl], edge, height)
         cb = plate_corners(pb[sl], edge, height)
         cb[..., :2] += off[sl, None, :]
-        diff = ca[:, :, None, :] - cb[:, None, :, :]
-        dist = np.sqrt(np.einsum("nijk,nijk->nij", diff, diff)).reshape(-1, 16)
-        d1 = dist[:, _M1]
-        d2 = dist[:, _M2]
-        best = np.argmin(d1 + d2, axis=-1)[:, None]
-        out[sl] = np.take_along_axis(np.maximum(d1, d2), best, axis=-1)[:, 0]
+        res, done = _alpha_facing(ca, cb, off[sl])
+        if not done.all():
+            rest = ~done
+            res[rest] = _alpha_search(ca[rest], cb[rest])
+        out[sl] = res
     return out.reshape(shape)
+
+
+def _alpha_search(ca: Array, cb: Array) -> Array:
+    """α over every edge matching of corners (n, 4, 3) against (n, 4, 3)."""
+    diff = ca[:, :, None, :] - cb[:, None, :, :]
+    dist = np.sqrt(np.einsum("nijk,nijk->nij", diff, diff)).reshape(-1, 16)
+    d1 = dist[:, _M1]
+    d2 = dist[:, _M2]
+    best = np.argmin(d1 + d2, axis=-1)[:, None]
+    return np.take_along_axis(np.maximum(d1, d2), best, axis=-1)[:, 0]
+
+
+# For a link along +x, −x, +y, −y: the corners of a facing b, in _EDGES order (so the
+# straight matching of two such edges comes before the crossed one in the search).
+_FRONT = np.array([[1, 3], [0, 2], [2, 3], [0, 1]])
+_BACK = np.array([[0, 2], [1, 3], [0, 1], [2, 3]])
+
+
+def _alpha_facing(ca: Array, cb: Array, off: Array) -> tuple[Array, NDArray[np.bool_]]:
+    """α where the facing edges provably give it (see :func:`tilenode.kinematics1.
+    alpha_facing`), and which elements that was; the rest need the full search.
+
+    Links along a grid axis only: every other edge matching pairs at least one corner
+    that does not face the other tile, and on the link axis such a pair is at least
+    ``lo_back`` apart and any pair ``lo_any``; a facing matching shorter than their sum
+    is the shortest of all.
+    """
+    n = ca.shape[0]
+    dx, dy = off[:, 0], off[:, 1]
+    along_x, along_y = (dy == 0) & (dx != 0), (dx == 0) & (dy != 0)
+    case = np.where(along_x, np.where(dx > 0, 0, 1), np.where(dy > 0, 2, 3))
+    sign = np.where(along_x, np.sign(dx), np.sign(dy))[:, None]
+    front, back = _FRONT[case], _BACK[case]
+    proj_a = np.where(along_x[:, None], ca[..., 0], ca[..., 1]) * sign
+    proj_b = np.where(along_x[:, None], cb[..., 0], cb[..., 1]) * sign
+    near_a, near_b = proj_a.max(axis=1), proj_b.min(axis=1)
+    back_a = np.take_along_axis(proj_a, back, axis=1).max(axis=1)
+    back_b = np.take_along_axis(proj_b, front, axis=1).min(axis=1)
+    lo_any = np.maximum(near_b - near_a, 0.0)
+    lo_back = np.minimum(back_b - near_a, near_b - back_a)
+    rows = np.arange(n)
+    pa0, pa1 = ca[rows, front[:, 0]], ca[rows, front[:, 1]]
+    qb0, qb1 = cb[rows, back[:, 0]], cb[rows, back[:, 1]]
+    diff = np.stack([pa0 - qb0, pa1 - qb1, pa0 - qb1, pa1 - qb0], axis=1)
+    d = np.sqrt(np.einsum("nij,nij->ni", diff, diff))
+    s1, s2 = d[:, 0] + d[:, 1], d[:, 2] + d[:, 3]
+    res = np.where(s1 <= s2, np.maximum(d[:, 0], d[:, 1]), np.maximum(d[:, 2], d[:, 3]))
+    done = (along_x | along_y) & (np.minimum(s1, s2) < lo_back + lo_any)
+    return res, done
 
 
 def increase_factor(spacing: ArrayLike, edge: float = 150.0) -> Array:
