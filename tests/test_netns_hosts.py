@@ -179,9 +179,10 @@ def _first_rx(mon: RemoteMonitor, tid: int, after: float, pred) -> float | None:
 
 
 SINGLE_ROUTER_XFAIL = (
-    "topology (a): ~3.5 s after the link returns the coordinator's router stalls again and "
-    "every tile, also on host b, loses the clock and holds (3 of 4 runs under load 7-12, "
-    "cause not found yet; passed once at load 5)")
+    "topology (a): after the link returns, host a's tiles (clients of the coordinator's router "
+    "across the cut, default 10 s lease) are seen again only seconds later, first through "
+    "states queued before the cut (so tile 1 looks active), and the re-arm then times out "
+    "(session 4: 12 of 12 runs; the tiles' loops kept ticking, checked with py-spy)")
 
 
 @pytest.mark.parametrize("array", [

@@ -5,6 +5,7 @@ generated here with the openssl CLI; nothing private is committed."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import threading
@@ -186,3 +187,20 @@ def test_peers_with_listeners_reach_each_other(variant: str, users: Path, certs:
         b = _open(_load(f"peers/tile{variant}.json5", listen=[f"{scheme}:{pb}"],
                         connect=[f"{scheme}:{port}"]), st)
         assert _delivers(a, b) and _delivers(b, a)
+
+
+def test_runtime_default_is_for_clients_and_a_router_drops_an_inherited_one(monkeypatch) -> None:
+    from tilenode import zconfig
+
+    monkeypatch.delenv("ZENOH_RUNTIME", raising=False)
+    monkeypatch.delenv(zconfig._DEFAULTED, raising=False)
+    zconfig.ZenohOptions(mode="client").to_config()
+    assert os.environ["ZENOH_RUNTIME"] == zconfig.RUNTIME_DEFAULTS
+    # a router started from that process inherits the variable: it goes back to Zenoh's own
+    zconfig.ZenohOptions(mode="router", connect=(), listen=("tcp/127.0.0.1:0",)).to_config()
+    assert "ZENOH_RUNTIME" not in os.environ and zconfig._DEFAULTED not in os.environ
+    # what a user sets stays, for routers and clients alike
+    monkeypatch.setenv("ZENOH_RUNTIME", "(rx: (worker_threads: 3))")
+    zconfig.ZenohOptions(mode="router", connect=(), listen=("tcp/127.0.0.1:0",)).to_config()
+    zconfig.ZenohOptions(mode="client").to_config()
+    assert os.environ["ZENOH_RUNTIME"] == "(rx: (worker_threads: 3))"

@@ -171,9 +171,16 @@ class Agent:
             if reply.ok is not None:
                 inbox.callback(reply.ok)
 
+        import zenoh
+
         try:
+            # DROP: a query is reliable (BLOCK) by default, and a BLOCK send waits for room
+            # in a full send queue, e.g. towards a coordinator whose link is down; the
+            # control loop must never wait on the network. A lost exchange is retried at
+            # the next one.
             self._session.get(self.keys.clock_sync, direct(on_reply),
-                              payload=codec.encode({"t1": now}), timeout=1.0)
+                              payload=codec.encode({"t1": now}), timeout=1.0,
+                              congestion_control=zenoh.CongestionControl.DROP)
         except Exception as e:  # a closing session: the next tick tries again
             log.debug("clock exchange: %s", e)
 
@@ -197,7 +204,9 @@ class Agent:
             k.tile_state(self.config.tile_id), congestion_control=drop, express=False)
         self._tokens = [session.liveliness().declare_token(k.tile_alive(self.config.tile_id)),
                         session.liveliness().declare_token(k.link_alive(idx))]
-        session.get(k.pattern, direct(lambda reply: inbox.callback(reply.ok) if reply.ok else None))
+        # DROP as the clock exchanges: the coordinator republishes the pattern every second
+        session.get(k.pattern, direct(lambda reply: inbox.callback(reply.ok) if reply.ok else None),
+                    congestion_control=drop)
 
     def _undeclare(self) -> None:
         for obj in [*getattr(self, "_tokens", []), *getattr(self, "_subs", []),

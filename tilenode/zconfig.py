@@ -29,10 +29,13 @@ ROUTER_DEFAULTS: dict[str, object] = {
 
 
 RUNTIME_DEFAULTS = "(rx: (worker_threads: 1))"
+#: Set beside ``ZENOH_RUNTIME`` when :func:`use_runtime_defaults` chose it (not the user),
+#: so a router started from such a process (which inherits the variable) can tell.
+_DEFAULTED = "DMS_ZENOH_RUNTIME_DEFAULTED"
 
 
-def use_runtime_defaults() -> None:
-    """Zenoh's thread pools for this process, unless ``ZENOH_RUNTIME`` is set already.
+def use_runtime_defaults(mode: str | None = "client") -> None:
+    """Zenoh's thread pools for this process, unless the user set ``ZENOH_RUNTIME``.
 
     Zenoh reads ``ZENOH_RUNTIME`` once, when its runtime starts (the first session of
     the process). Its receive pool has two worker threads by default, and on these
@@ -40,8 +43,21 @@ def use_runtime_defaults() -> None:
     one, 10 tile processes at 100 Hz used 5.9 instead of 6.6–6.9 % of a core each in one
     interleaved pair of runs, 6.6 instead of 6.6–6.8 % in another, the machine 2–4
     points less busy, with no change in lateness.
+
+    Routers (``mode="router"``) keep Zenoh's default pool, also when they inherit this
+    default from the process that started them: a router forwards for everyone on its
+    receive workers, and with one, a reliable message held up towards a host whose link
+    went down stalled all routing (tiles on other hosts lost the clock;
+    tests/test_netns_hosts.py failed in 5 of 23 runs with one worker, 0 of 12 with two).
     """
-    os.environ.setdefault("ZENOH_RUNTIME", RUNTIME_DEFAULTS)
+    if mode == "router":
+        if os.environ.get(_DEFAULTED) == "1":
+            os.environ.pop("ZENOH_RUNTIME", None)
+            os.environ.pop(_DEFAULTED, None)
+        return
+    if "ZENOH_RUNTIME" not in os.environ:
+        os.environ["ZENOH_RUNTIME"] = RUNTIME_DEFAULTS
+        os.environ[_DEFAULTED] = "1"
 
 
 @dataclass(frozen=True)
@@ -57,7 +73,6 @@ class ZenohOptions:
     extra: dict[str, object] = field(default_factory=dict)
 
     def to_config(self):  # -> zenoh.Config
-        use_runtime_defaults()
         import zenoh
 
         if self.mode is not None and self.mode not in ("client", "peer", "router"):
@@ -85,6 +100,11 @@ class ZenohOptions:
             conf.insert_json5("transport/link/tx/lease", str(int(self.lease_ms)))
         for key, value in self.extra.items():
             conf.insert_json5(key, json.dumps(value))
+        try:
+            mode = json.loads(conf.get_json("mode"))
+        except Exception:  # no mode in the file: Zenoh's default (peer)
+            mode = None
+        use_runtime_defaults(mode)
         return conf
 
 
