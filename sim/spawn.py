@@ -8,6 +8,7 @@ rest and exit 0), then SIGKILL after a timeout.
 from __future__ import annotations
 
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -19,12 +20,40 @@ from pathlib import Path
 
 from tilenode.arrayspec import grid_tiles, parse_grid
 
+#: its own generator: tests seed the global one, and processes must not draw the same ports
+_rng = random.Random()
+
 
 def free_port() -> int:
-    """A free TCP port on 127.0.0.1 (for tests and ``sim spawn``)."""
+    """A free TCP port on 127.0.0.1 (for tests and ``sim spawn``) to listen on.
+
+    Chosen below the kernel's ephemeral range where there is room: a port the kernel hands
+    out for ``bind(0)`` is one it also gives the local end of outgoing connections, so a
+    session connecting elsewhere could take it before it is listened on (seen once in a
+    test: "Address already in use").
+    """
+    low = _ephemeral_low()
+    if low > 11000:
+        for _ in range(200):
+            port = _rng.randrange(10000, low)
+            with socket.socket() as s:
+                try:
+                    s.bind(("127.0.0.1", port))
+                except OSError:
+                    continue
+                return port
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def _ephemeral_low() -> int:
+    """Lowest port of the kernel's ephemeral range (Linux), or 0 if unknown."""
+    try:
+        with open("/proc/sys/net/ipv4/ip_local_port_range") as f:
+            return int(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 0
 
 
 @dataclass(frozen=True)
