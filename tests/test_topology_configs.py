@@ -67,11 +67,16 @@ def _open(conf: zenoh.Config, stack: ExitStack, timeout: float = 5.0) -> zenoh.S
 
 
 def _delivers(pub: zenoh.Session, sub: zenoh.Session, key: str = "dms/test/topo") -> bool:
-    """True if a put on ``pub`` reaches a subscriber on ``sub`` within 5 s."""
+    """True if a put on ``pub`` reaches a subscriber on ``sub`` within 10 s.
+
+    Generous: peers find each other by gossip through the first one, and under the full
+    suite on 2 cores that took over 5 s once (the same test alone: 3–4 s for all three
+    variants, 18 of 18 runs).
+    """
     got = threading.Event()
     s = sub.declare_subscriber(key, lambda _: got.set())
     try:
-        end = time.monotonic() + 5.0
+        end = time.monotonic() + 10.0
         while time.monotonic() < end and not got.is_set():
             pub.put(key, b"x")
             got.wait(0.1)
