@@ -26,7 +26,7 @@ from tilenode.clocksync import ClockConfig, ClockSync
 from tilenode.control import ACTIVE, FAULT, HOLD, ControlConfig, Controller, Neighbour
 from tilenode.errors import ParamError
 from tilenode.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.keys import Keys
+from tilenode.keys import OPPOSITE, Keys
 from tilenode.kinematics1 import floats3, forward1
 from tilenode.patterns import Versioned
 from tilenode.scheduler import Deadlines
@@ -171,8 +171,6 @@ class Agent:
             if reply.ok is not None:
                 inbox.callback(reply.ok)
 
-        import zenoh
-
         try:
             # DROP: a query is reliable (BLOCK) by default, and a BLOCK send waits for room
             # in a full send queue, e.g. towards a coordinator whose link is down; the
@@ -180,7 +178,7 @@ class Agent:
             # the next one.
             self._session.get(self.keys.clock_sync, direct(on_reply),
                               payload=codec.encode({"t1": now}), timeout=1.0,
-                              congestion_control=zenoh.CongestionControl.DROP)
+                              congestion_control=self._drop)
         except Exception as e:  # a closing session: the next tick tries again
             log.debug("clock exchange: %s", e)
 
@@ -188,7 +186,7 @@ class Agent:
         import zenoh
 
         k, idx = self.keys, self.config.index
-        drop = zenoh.CongestionControl.DROP
+        drop = self._drop = zenoh.CongestionControl.DROP
         self._subs = [session.declare_subscriber(key, direct(inbox.callback)) for key in (
             k.clock, k.pattern, k.arm, k.tile_cmd(self.config.tile_id))]
         for key, d in self._facing.items():
@@ -463,7 +461,7 @@ class Agent:
                 raise ParamError("fwd", type(fwd).__name__, "a map with a cmd map")
             self._on_command(fwd["cmd"], received)
             hops = fwd.get("hops", 0)
-            out = {"E": "W", "W": "E", "N": "S", "S": "N"}[d]
+            out = OPPOSITE[d]
             if isinstance(hops, int) and hops > 0 and out in self._pubs:
                 self._forward({**fwd, "dir": out})
             if "meas" not in data:
@@ -475,9 +473,7 @@ class Agent:
         if prev is None or received - prev.heard > self.config.neighbour_timeout or \
                 not prev.alive:
             self._steady_since[d] = received
-        mode = data.get("mode", "")
-        self.neighbours[d] = Neighbour(nxt, pose, mode[:20] if isinstance(mode, str) else
-                                       str(mode)[:20], received)
+        self.neighbours[d] = Neighbour(nxt, pose, str(data.get("mode", ""))[:20], received)
         self._nb_alive.setdefault(d, True)
 
     def _on_alive(self, msg: Message) -> None:

@@ -46,6 +46,13 @@ class TileGeometry:
                 "theta_max", self.theta_max, "0 <= theta_min < theta_max <= pi/2 rad"
             )
 
+    def clamp_legs(self, theta: list[float]) -> list[float]:
+        """Three leg angles (rad) clamped to [theta_min, theta_max], in plain floats (the
+        per-tick path: ``np.clip`` costs more than the rest of a command); NaN passes
+        through as with ``np.clip``."""
+        lo, hi = self.theta_min, self.theta_max
+        return [lo if x < lo else hi if x > hi else x for x in theta]
+
     @property
     def half_leg(self) -> float:
         """a = l/2, the length of the lower (and upper) leg segment in mm."""

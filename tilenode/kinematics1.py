@@ -106,8 +106,8 @@ def corners1(pose: Pose | list[float], edge: float = 150.0, height: float = 0.0,
 def alpha1(pose_a: Pose | list[float], pose_b: Pose | list[float],
            offset: tuple[float, float], edge: float = 150.0, height: float = 0.0) -> float:
     """α (mm) between two tiles, as :func:`tilenode.kinematics.alpha` for one pair."""
-    return alpha_facing(corners1(pose_a, edge, height),
-                        shifted(corners1(pose_b, edge, height), offset), facing_plan(offset))
+    return alpha_facing(corners1(pose_a, edge, height), corners1(pose_b, edge, height, offset),
+                        facing_plan(offset))
 
 
 def shifted(corners: list[Vec], offset: tuple[float, float]) -> list[Vec]:

@@ -67,12 +67,10 @@ class MotorModel:
 
     def set_target(self, theta: ArrayLike) -> None:
         """New leg-angle setpoint (rad), clamped to the leg limits; resets the watchdog."""
-        lo, hi = self.geometry.theta_min, self.geometry.theta_max
+        g = self.geometry
         th = np.asarray(theta, float)
-        if th.shape == (3,):  # the usual case, in plain floats (np.clip costs 5 us)
-            self.target = np.array([lo if x < lo else hi if x > hi else x for x in th.tolist()])
-        else:
-            self.target = np.clip(th, lo, hi)
+        self.target = np.array(g.clamp_legs(th.tolist())) if th.shape == (3,) else \
+            np.clip(th, g.theta_min, g.theta_max)
         self.holding = False
         self._since_setpoint = 0.0
 

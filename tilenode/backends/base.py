@@ -70,12 +70,10 @@ class Backend(abc.ABC):
         if th.shape != (3,):
             raise ParamError("theta", th.tolist(), "three finite leg angles in rad")
         a, b, c = th.tolist()
-        # plain floats: numpy's isfinite and clip cost more than the rest of the command
+        # plain floats: numpy's isfinite costs more than the rest of the command
         if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             raise ParamError("theta", [a, b, c], "three finite leg angles in rad")
-        lo, hi = self.geometry.theta_min, self.geometry.theta_max
-        th = np.array([lo if a < lo else hi if a > hi else a, lo if b < lo else hi if b > hi
-                       else b, lo if c < lo else hi if c > hi else c])
+        th = np.array(self.geometry.clamp_legs([a, b, c]))
         self._command(th)
         return th
 
