@@ -125,13 +125,18 @@ class Coordinator:
         period = 1.0 / self.config.clock_hz
         nxt = self.clock()
         republish = nxt + 1.0
+        pending: asyncio.Future[None] | None = None
+        loop = asyncio.get_running_loop()
         while not stop.is_set():
             self._seq += 1
             if self.clock() >= republish:
                 # reconnected or late tiles get the pattern without having to ask; these
-                # puts are reliable (BLOCK) and may wait on a stalled link: not on this loop
+                # puts are reliable (BLOCK) and may wait on a stalled link: in a thread, and
+                # the clock does not wait for them (one at a time; a slow one skips a turn)
                 republish += 1.0
-                await asyncio.to_thread(self._republish)
+                if pending is None or pending.done():
+                    pending = loop.run_in_executor(None, self._republish)
+                    pending.add_done_callback(_log_failure)
             self._clock_pub.put(self.clock_message())
             nxt += period
             if nxt < self.clock():
@@ -141,6 +146,9 @@ class Coordinator:
                     await stop.wait()
             except TimeoutError:
                 pass
+        if pending is not None and not pending.done():
+            # the session closes after this task: let a republish under way finish first
+            await asyncio.wait([pending], timeout=1.0)
 
     async def _inbox_task(self, stop: asyncio.Event, inbox: Inbox) -> None:
         while not stop.is_set():
@@ -215,3 +223,8 @@ class Coordinator:
         self._roster_pub.put(codec.encode({
             "up": sorted(self.tiles_up, key=lambda x: (len(x), x)), "event": event,
             "t": self.array_time()}))
+
+
+def _log_failure(fut: asyncio.Future[None]) -> None:
+    if not fut.cancelled() and fut.exception() is not None:
+        log.warning("republishing the pattern failed: %s", fut.exception())

@@ -62,9 +62,10 @@ def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
     p.add_argument("--agents-per-process", type=int, default=1, metavar="N",
                    help="host N simulated agents per process (default 1: one process each)")
     p.add_argument("--heartbeat-timeout", type=float, default=0.5,
-                   help="s of neighbour silence before a simulated tile holds (default 0.5: a "
-                        "busy desktop can stall a process longer than the 0.12 s used for "
-                        "real tiles)")
+                   help="s of neighbour silence before a simulated tile holds, and of "
+                        "coordinator-clock silence if longer than the 0.3 s default (default "
+                        "0.5: a busy desktop can stall a process longer than the 0.12 s used "
+                        "for real tiles)")
     p.add_argument("--record", metavar="FILE.mcap",
                    help="record every <prefix>/** message of the run into an MCAP file")
 
@@ -86,6 +87,7 @@ def _config(args: argparse.Namespace):
                        # simulated tiles on a shared desktop: stalls are the desktop's, not a
                        # frozen tile's (real tiles keep 0.12 s and 5 overruns)
                        tile_args=("--neighbour-timeout", str(args.heartbeat_timeout),
+                                  "--clock-timeout", str(max(0.3, args.heartbeat_timeout)),
                                   "--overrun-limit", "50"),
                        agents_per_process=args.agents_per_process)
 

@@ -40,6 +40,7 @@ class _Prev:
     speed: np.ndarray | None
     rest: bool
     held_for: float = 0.0
+    now: float = 0.0
 
 
 @dataclass
@@ -76,7 +77,13 @@ class InvariantChecker:
                 assert np.all(sent >= g.theta_min - EPS) and np.all(sent <= g.theta_max + EPS), \
                     f"{where}: setpoint {sent} outside [{g.theta_min}, {g.theta_max}] rad"
                 ref = prev.sent if prev is not None and prev.sent is not None else meas
-                v = (sent - ref) / dt
+                # speeds over the real time since the last check (a host stall gives the
+                # legs longer to move), and never a step longer than 3 ticks' worth
+                elapsed = bus.now - prev.now if prev is not None else dt
+                step = float(np.max(np.abs(sent - ref)))
+                assert step <= 3 * dt * cfg.max_speed + 1e-6, \
+                    f"{where}: setpoint step {step:.4f} rad > 3 ticks at {cfg.max_speed} rad/s"
+                v = (sent - ref) / elapsed
                 speed = float(np.max(np.abs(v)))
                 self.worst["speed"] = max(self.worst["speed"], speed)
                 assert speed <= cfg.max_speed + 1e-6, \
@@ -87,7 +94,7 @@ class InvariantChecker:
                         f"{where}: ramp speed {speed:.4f} > {cfg.ramp_speed} rad/s"
                     v0 = prev.speed if prev is not None and prev.rest and \
                         prev.speed is not None else np.zeros(3)
-                    acc = float(np.max(np.abs(v - v0))) / dt
+                    acc = float(np.max(np.abs(v - v0))) / elapsed
                     self.worst["ramp_accel"] = max(self.worst["ramp_accel"], acc)
                     assert acc <= cfg.ramp_accel + 1e-4, \
                         f"{where}: ramp acceleration {acc:.4f} > {cfg.ramp_accel} rad/s²"
@@ -97,12 +104,12 @@ class InvariantChecker:
                                                                    not rest_step)
             if still_mode:
                 assert not b.commanded, f"{where}: setpoint {b.sent} sent while not armed"
-            held_for = (prev.held_for + dt if prev is not None else dt) if not b.commanded \
-                else 0.0
+            held_for = (prev.held_for + bus.now - prev.now if prev is not None else dt) if \
+                not b.commanded else 0.0
             if still_mode and held_for > self.settle:
                 s = float(np.max(np.abs(b.model.speed)))
                 assert s < 1e-3, f"{where}: legs still moving at {s:.4f} rad/s while held"
-            self._prev[tid] = _Prev(agent, sent, v, rest_step and c.resting, held_for)
+            self._prev[tid] = _Prev(agent, sent, v, rest_step and c.resting, held_for, bus.now)
             poses[tid] = kin.forward(sent if sent is not None else meas, g)
         for tid in list(self._prev):
             if tid not in bus.agents:

@@ -308,6 +308,15 @@ class VirtualBus:
             if agent is not None:
                 agent.step(self.now, self.dt, self._take(tid))
 
+    def stall(self, seconds: float, coordinator_lag: float = 0.0) -> None:
+        """The whole host stalls for ``seconds`` (s): no agent or coordinator runs, the motors
+        keep moving; afterwards the coordinator's next clock message comes only
+        ``coordinator_lag`` s after the tiles' first tick."""
+        self.now += seconds
+        for backend in self.backends.values():
+            backend.advance(seconds)
+        self._next_clock = self.now + self.dt + coordinator_lag
+
     def run(self, ticks: int, each: Callable[[VirtualBus], None] | None = None) -> None:
         """``ticks`` ticks, calling ``each(bus)`` after every one."""
         for _ in range(ticks):

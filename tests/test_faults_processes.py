@@ -5,6 +5,7 @@ figure it measured (pytest -s shows them; the README's reliability section lists
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -22,14 +23,18 @@ pytestmark = pytest.mark.timeout(150)
 DT = 0.01  # s, the default 100 Hz tick
 
 
-#: Heartbeat timeout for tests that do not measure it: a loaded 2-core machine can stall a
-#: process for longer than the 0.12 s default, which would hold the array mid-test.
-RELAXED = ("--neighbour-timeout", "0.5", "--overrun-limit", "100")
+#: Timeouts for tests that do not measure them: a loaded 2-core machine can stall a process
+#: (a tile's or the coordinator's) for longer than the 0.12 s heartbeat and 0.3 s clock
+#: defaults, which would hold the array mid-test.
+HEARTBEAT_RELAXED = ("--neighbour-timeout", "0.5", "--overrun-limit", "100")
+RELAXED = (*HEARTBEAT_RELAXED, "--clock-timeout", "0.6")
 
 
-def _array(relaxed: bool = True, **kw) -> ArrayProcesses:
-    return ArrayProcesses(SpawnConfig(grid="1x3", pattern=MOVING,
-                                      tile_args=RELAXED if relaxed else (), **kw))
+def _array(relaxed: bool = True, tile_args: tuple[str, ...] | None = None,
+           **kw) -> ArrayProcesses:
+    if tile_args is None:
+        tile_args = RELAXED if relaxed else ()
+    return ArrayProcesses(SpawnConfig(grid="1x3", pattern=MOVING, tile_args=tile_args, **kw))
 
 
 def _lost(s) -> bool:
@@ -125,8 +130,10 @@ def _trace_ok(trace: list[dict], v_max: float, a_max: float) -> tuple[float, flo
 
 def test_coordinator_death_ramps_to_rest_within_limits_and_waits_for_rearm() -> None:
     cfg = ControlConfig()
-    # a separate router, so the tiles' links and the monitor outlive the coordinator
-    with _array(router=True) as procs, Monitor(procs.endpoint, history=20000) as mon:
+    # a separate router, so the tiles' links and the monitor outlive the coordinator; the
+    # default clock timeout (0.3 s) is what this test measures
+    with _array(router=True, tile_args=HEARTBEAT_RELAXED) as procs, \
+            Monitor(procs.endpoint, history=20000) as mon:
         assert mon.wait_for(lambda m: all_active(m, 3), 60)
         time.sleep(2.3)
         t_kill = time.monotonic()
@@ -147,11 +154,18 @@ def test_coordinator_death_ramps_to_rest_within_limits_and_waits_for_rearm() -> 
             print(f"\ntile {tid}: pattern kept {grace * 1e3:.0f} ms after the coordinator "
                   f"died; ramp {ramp[-1]['mono'] - ramp[0]['mono']:.2f} s, peak leg speed "
                   f"{v_peak:.3f} rad/s, peak accel {a_peak:.2f} rad/s^2")
-            assert 0.15 < grace < 0.5, grace  # a few missed clock messages (20 Hz), not more
-            # the whole trace was seen (the monitor may miss a few states: DROP congestion
-            # control); a tile that was near rest when the coordinator died ramps briefly
-            seen = [active[-1]["mono"]] * bool(active) + [s["mono"] for s in ramp]
-            assert len(ramp) >= 2 and max(np.diff(seen)) < 0.1, np.diff(seen)
+            # a few missed clock messages (20 Hz), not more; a tick more than half the clock
+            # timeout late (the tile itself was stalled) restarts the count of silence
+            stalled = [s["mono"] - t_kill for s in st[:len(active) + 1] if s["lateness"] > 0.15]
+            assert 0.15 < grace < (max(stalled) + 0.4 if stalled else 0.5), (grace, stalled)
+            # the whole trace was seen: where the monitor missed states (DROP congestion
+            # control) it missed under 0.1 s of them (a host stall shows as a long interval
+            # between consecutive ticks: nothing was missed); a tile that was near rest when
+            # the coordinator died ramps briefly
+            seen = [*active[-1:], *ramp]
+            missed = [b["mono"] - a["mono"] for a, b in itertools.pairwise(seen)
+                      if b["counters"]["ticks"] != a["counters"]["ticks"] + 1]
+            assert len(ramp) >= 2 and max(missed, default=0.0) < 0.1, missed
             ramp_s[tid] = ramp[-1]["mono"] - ramp[0]["mono"]
             # 2 % for the rounding of published monotonic times
             assert v_peak <= cfg.ramp_speed * 1.02 and a_peak <= cfg.ramp_accel * 1.02

@@ -15,8 +15,8 @@ pytestmark = pytest.mark.timeout(120)
 
 def test_grouped_agents_follow_the_pattern_and_change_version_together() -> None:
     procs = ArrayProcesses(SpawnConfig(grid="2x3", pattern=MOVING, agents_per_process=3,
-                                       tile_args=("--neighbour-timeout", "0.5",
-                                                  "--overrun-limit", "100")))
+                                       tile_args=("--neighbour-timeout", "0.5", "--clock-timeout",
+                                                  "1.0", "--overrun-limit", "100")))
     with procs, Monitor(procs.endpoint, history=5000) as mon:
         assert len({p.pid for p in procs.agents.values()}) == 2  # 6 tiles, 2 processes
         assert mon.wait_for(lambda m: all_active(m, 6), 60), {

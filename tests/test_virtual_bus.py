@@ -84,6 +84,28 @@ def test_coordinator_death_ramps_to_rest_within_limits_and_holds() -> None:
         assert np.allclose(bus.pose(tid)[1:], rest[1:], atol=0.05)  # motor tracking lag
 
 
+@pytest.mark.parametrize("lag", [0.0, 0.04, 0.25])
+def test_a_host_stall_longer_than_the_clock_timeout_is_not_a_lost_coordinator(lag) -> None:
+    """0.35 s with nothing running (> the 0.3 s clock timeout), the coordinator's next clock
+    up to 0.25 s after the tiles resume: the silence was the host's, the tiles stay active."""
+    bus, chk = _armed_bus()
+    bus.stall(0.35, coordinator_lag=lag)
+    bus.run(60, chk)
+    assert set(bus.modes().values()) == {ACTIVE}, {
+        t: a.controller.reason for t, a in bus.agents.items()}
+
+
+def test_a_coordinator_that_dies_during_a_host_stall_is_lost_a_timeout_after_it() -> None:
+    bus, chk = _armed_bus()
+    bus.kill_coordinator()
+    bus.stall(0.35)
+    bus.run(29, chk)  # 0.29 s after the tiles resumed: the coordinator may yet be heard
+    assert set(bus.modes().values()) == {ACTIVE}
+    bus.run(3, chk)
+    assert set(bus.modes().values()) == {HOLD}
+    assert {a.controller.reason for a in bus.agents.values()} == {"coordinator clock lost"}
+
+
 @pytest.mark.parametrize("announce", [True, False])
 def test_coordinator_restart_holds_whatever_arrives_first(announce: bool) -> None:
     """A new epoch on the clock (array time restarted) must not be applied as a phase step

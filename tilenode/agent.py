@@ -115,6 +115,7 @@ class Agent:
         self._last_error = ""
         self._pattern_epoch: object = None
         self._clock_lost = False
+        self._clock_quiet_from = float("-inf")  # clock silence counts from here (local s)
         self._last_now: float | None = None
         self._steady_since: dict[str, float] = {}
         self._next_sync = 0.0
@@ -289,7 +290,7 @@ class Agent:
         t = None if offset is None else now + offset
         leg = self.backend.read()
         meas = np.array(forward1(floats3(leg.theta), self.config.geometry))
-        self._check_health(now, leg)
+        self._check_health(now, dt, leg)
         if t is None:
             self._publish(now, None, leg, None, meas)
             return
@@ -331,7 +332,7 @@ class Agent:
             return False, "clock estimate still settling"
         return True, ""
 
-    def _check_health(self, now: float, leg: LegState) -> None:
+    def _check_health(self, now: float, dt: float, leg: LegState) -> None:
         c = self.controller
         if not leg.connected:
             if c.mode != FAULT:
@@ -341,7 +342,15 @@ class Agent:
             # the device is back; it moves again only after an explicit re-arm
             c.mode = HOLD
             c.reason = "backend reconnected: re-arm to resume"
-        stale = self.sync.stale(now)
+        # how long this process was stalled before this tick: late to its deadline, or a
+        # long gap since the last tick (a stall inside the previous tick)
+        starved = self.lateness if self._last_now is None else max(
+            self.lateness, now - self._last_now - dt)
+        if starved > 0.5 * self.sync.config.timeout:
+            # silence during our own stall proves nothing (the coordinator's messages may
+            # still be in Zenoh's queues): give it a whole timeout from now to be heard
+            self._clock_quiet_from = now
+        stale = self.sync.stale(now, self._clock_quiet_from)
         if not stale:
             self._clock_lost = False
         elif not self._clock_lost and c.mode in (ACTIVE, HOLD):
@@ -351,7 +360,7 @@ class Agent:
             return
         if c.mode != ACTIVE:
             return
-        if self.lateness > 0.5 * self.config.neighbour_timeout:
+        if starved > 0.5 * self.config.neighbour_timeout:
             return  # we were starved ourselves: silence now says nothing about the neighbours
         for d, nb in self.neighbours.items():
             lost = not self._nb_alive.get(d, True) or now - nb.heard > \

@@ -155,9 +155,13 @@ class ClockSync:
         """True once the first estimate has had its settling time (safe to start moving)."""
         return self.offset is not None and now >= self._settle_until
 
-    def stale(self, now: float) -> bool:
-        """True when no clock message arrived within ``timeout`` s."""
-        return self.last_message is None or now - self.last_message > self.config.timeout
+    def stale(self, now: float, since: float = float("-inf")) -> bool:
+        """True when no clock message arrived within ``timeout`` s, counting silence only
+        from local time ``since`` (s) on: a listener that was itself stalled until then
+        heard nothing and proves nothing about the coordinator."""
+        if self.last_message is None:
+            return True
+        return now - max(self.last_message, since) > self.config.timeout
 
     def array_time(self, now: float) -> float | None:
         """Array time (s) at local monotonic ``now``, or None before the first message."""
