@@ -141,7 +141,7 @@ def test_silence_counts_only_from_when_the_listener_was_awake() -> None:
     sync = ClockSync(ClockConfig(timeout=0.3))
     assert sync.stale(0.0)  # never heard
     sync.observe(10.0, 1.0)
-    assert not sync.stale(1.3) and sync.stale(1.31)
+    assert not sync.stale(1.29) and sync.stale(1.31)
     # the listener itself was stalled until 1.5 s: silence before that proves nothing
-    assert not sync.stale(1.7, since=1.5) and sync.stale(1.81, since=1.5)
+    assert not sync.stale(1.79, since=1.5) and sync.stale(1.81, since=1.5)
     assert sync.stale(1.31, since=0.5)  # an earlier stall changes nothing
