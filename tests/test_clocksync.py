@@ -79,6 +79,19 @@ def test_one_late_message_is_only_delay() -> None:
     assert sync.jumps == 0
 
 
+def test_a_burst_of_late_messages_is_only_delay() -> None:
+    """Messages queued during a network outage arrive together, seconds late: within an
+    epoch array time never runs backwards, so however many they are, they are not a jump."""
+    sync = ClockSync()
+    m = feed(sync, 0.0, 0.0, 40)
+    before = sync.offset
+    m += 3.5
+    assert all(sync.observe(m - 3.5 + 0.05 * k, m) for k in range(60))
+    assert sync.jumps == 0 and sync.late > 0
+    assert sync.advance(m) == pytest.approx(before)  # they moved nothing
+    assert not sync.stale(m)
+
+
 def test_deadlines_skip_missed_ticks_without_burst() -> None:
     d = Deadlines(0.01, 0.0)
     t = d.next_deadline(0.0, 5.0)

@@ -152,7 +152,9 @@ def test_record_and_replay_command_lines(tmp_path, capsys):
     assert [m.key for m in got] == [m.key for m in read_all(src)]
     assert [m.value for m in got] == [m.value for m in read_all(src)]
     span = (got[-1].log_time - got[0].log_time) / 1e9
-    assert span == pytest.approx(0.38 / 2, abs=0.03)
+    # replayed at twice the recorded speed (0.38 s of messages): never faster, and a host
+    # stall may only lengthen it (a loaded host once added 40 ms), clearly not 1x speed
+    assert 0.19 - 0.03 <= span <= 0.30, span
     err = capsys.readouterr().err
     assert f"recorded {n_src} messages" in err and f"replayed {n_src} messages" in err
     assert run_sim(["record", str(tmp_path / "x.txt")]) == 2

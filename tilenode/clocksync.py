@@ -40,6 +40,7 @@ class ClockSync:
         self.last_message: float | None = None
         self.epoch: int | None = None
         self.jumps = 0
+        self.late = 0  # messages more than step_limit late (delayed, ignored)
         self._disagree = 0
         self._settle_until = float("-inf")
         self._exchanges: collections.deque[tuple[float, float, float]] = collections.deque(
@@ -68,8 +69,14 @@ class ClockSync:
                 self.offset = None
         self.last_message = received
         raw = array_time - received
-        if self.offset is not None and abs(raw - self.offset) > self.config.step_limit:
-            # one late message is only delay; a jump shows in several messages in a row
+        if self.offset is not None and raw < self.offset - self.config.step_limit:
+            # late, not a jump: within an epoch array time never runs backwards, so a message
+            # that says it is earlier than we think was only delayed (e.g. queued during a
+            # network outage and delivered in a burst); it bounds nothing we do not know
+            self.late += 1
+            return True
+        if self.offset is not None and raw > self.offset + self.config.step_limit:
+            # ahead of us: one may be a fluke; a jump shows in several messages in a row
             self._disagree += 1
             if self._disagree < 3:
                 return True

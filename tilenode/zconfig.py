@@ -16,15 +16,23 @@ from tilenode.errors import ParamError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
-#: Set on router sessions opened without a config file. A reliable (BLOCK) message routed
-#: towards a host that vanished otherwise stalls the router for 5 s (Zenoh's default
-#: ``wait_before_close``), and every tile behind it loses the clock; measured in
-#: tests/test_netns_hosts.py. With 100 ms the dead link is closed and the others carry on;
-#: a 3 s lease (default 10 s) makes the far side of a silent link give up and reconnect
-#: soon after it returns, instead of a second outage when its stale link is found dead.
-ROUTER_DEFAULTS: dict[str, object] = {
-    "transport/link/tx/queue/congestion_control/block/wait_before_close": 100_000,  # µs
+#: Set on every session opened without a config file. A 3 s lease (Zenoh's default is 10 s):
+#: the other side of a link that went silent (a host's network down) gives up on it after
+#: 3 s. Announced by a client to its router, it also lets the router drop the client's
+#: stale session soon after a cut: with 10 s, tiles whose link to the coordinator's router
+#: came back after 3.5 s could reconnect only when the router's 10 s ran out (seen again
+#: 6.5 s after the link returned; tests/test_netns_hosts.py, topology (a)).
+SESSION_DEFAULTS: dict[str, object] = {
     "transport/link/tx/lease": 3000,  # ms
+}
+
+#: Also set on router sessions opened without a config file. A reliable (BLOCK) message
+#: routed towards a host that vanished otherwise stalls the router for 5 s (Zenoh's default
+#: ``wait_before_close``), and every tile behind it loses the clock; measured in
+#: tests/test_netns_hosts.py. With 100 ms the dead link is closed and the others carry on.
+ROUTER_DEFAULTS: dict[str, object] = {
+    **SESSION_DEFAULTS,
+    "transport/link/tx/queue/congestion_control/block/wait_before_close": 100_000,  # µs
 }
 
 
@@ -93,9 +101,9 @@ class ZenohOptions:
             conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         if not self.config_file:
             conf.insert_json5("scouting/multicast/enabled", "false")
-            if self.mode == "router":
-                for key, value in ROUTER_DEFAULTS.items():
-                    conf.insert_json5(key, json.dumps(value))
+            defaults = ROUTER_DEFAULTS if self.mode == "router" else SESSION_DEFAULTS
+            for key, value in defaults.items():
+                conf.insert_json5(key, json.dumps(value))
         if self.lease_ms:
             conf.insert_json5("transport/link/tx/lease", str(int(self.lease_ms)))
         for key, value in self.extra.items():

@@ -26,13 +26,15 @@ def base(mode: str, listen: list[str], connect: list[str]) -> dict:
         conf["listen"] = {"endpoints": listen}
     if connect:
         conf["connect"] = {"endpoints": connect}
+    # notice a silent link after a 3 s lease instead of 10 s (announced by a client, it lets
+    # its router drop the client's stale session soon after a cut, so it can reconnect)
+    conf["transport"] = {"link": {"tx": {"lease": LEASE_MS}}}
     if mode in ("router", "peer"):
         # A reliable (BLOCK) message towards a host that vanished would stall this session's
         # routing for wait_before_close (default 5 s), and with it the whole array; close that
-        # link after 100 ms instead (the host's tiles are then lost, the others carry on), and
-        # notice a silent link after a 3 s lease instead of 10 s.
-        conf["transport"] = {"link": {"tx": {"lease": LEASE_MS, "queue": {"congestion_control": {
-            "block": {"wait_before_close": WAIT_BEFORE_CLOSE_US}}}}}}
+        # link after 100 ms instead (the host's tiles are then lost, the others carry on)
+        conf["transport"]["link"]["tx"]["queue"] = {"congestion_control": {
+            "block": {"wait_before_close": WAIT_BEFORE_CLOSE_US}}}
     if mode == "peer":  # learn the other peers' listeners from the router and connect to them
         conf["scouting"]["gossip"] = {"enabled": True, "autoconnect": {"peer": ["router", "peer"]}}
     return conf
