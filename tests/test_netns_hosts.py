@@ -178,17 +178,7 @@ def _first_rx(mon: RemoteMonitor, tid: int, after: float, pred) -> float | None:
         return next((rx for rx, s in mon.history[tid] if rx >= after and pred(s)), None)
 
 
-SINGLE_ROUTER_XFAIL = (
-    "topology (a): after the link returns, host a's tiles (clients of the coordinator's router "
-    "across the cut, default 10 s lease) are seen again only seconds later, first through "
-    "states queued before the cut (so tile 1 looks active), and the re-arm then times out "
-    "(session 4: 12 of 12 runs; the tiles' loops kept ticking, checked with py-spy)")
-
-
-@pytest.mark.parametrize("array", [
-    "config-files", "flags",
-    pytest.param("single-router", marks=pytest.mark.xfail(reason=SINGLE_ROUTER_XFAIL))],
-    indirect=True)
+@pytest.mark.parametrize("array", ["config-files", "flags", "single-router"], indirect=True)
 def test_link_down_holds_the_tiles_behind_it_and_all_converge_after_rearm(
         array: Array) -> None:
     mon, mon_a = array.mon_c, array.mon_a
