@@ -152,9 +152,14 @@ def test_record_and_replay_command_lines(tmp_path, capsys):
     assert [m.key for m in got] == [m.key for m in read_all(src)]
     assert [m.value for m in got] == [m.value for m in read_all(src)]
     span = (got[-1].log_time - got[0].log_time) / 1e9
-    # replayed at twice the recorded speed (0.38 s of messages): never faster, and a host
-    # stall may only lengthen it (a loaded host once added 40 ms), clearly not 1x speed
-    assert 0.19 - 0.03 <= span <= 0.30, span
+    # replayed at twice the recorded speed (0.38 s of messages): never faster; a host stall
+    # only lengthens it (under the full suite on a loaded host: +40 and +116 ms), so the
+    # speed is judged by the typical interval between messages, which one stall cannot move
+    src_t = np.array([m.log_time for m in read_all(src)]) / 1e9
+    got_t = np.array([m.log_time for m in got]) / 1e9
+    wide = np.diff(src_t) > 0.005  # message pairs recorded apart, not in one burst
+    ratio = float(np.median(np.diff(got_t)[wide] / np.diff(src_t)[wide]))
+    assert span >= 0.19 - 0.03 and 0.4 <= ratio <= 0.65, (span, ratio)
     err = capsys.readouterr().err
     assert f"recorded {n_src} messages" in err and f"replayed {n_src} messages" in err
     assert run_sim(["record", str(tmp_path / "x.txt")]) == 2

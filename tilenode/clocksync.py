@@ -5,8 +5,10 @@ the agent notes its own monotonic receive time ``m``. ``t − m`` equals the
 true offset minus the (non-negative) delivery delay, so the largest value
 over a sliding window is the estimate least affected by delay. The offset
 actually applied is slewed towards the estimate at a bounded rate, so a
-correction never appears as a phase step; a disagreement larger than
-``step_limit`` is reported (the agent holds) instead of being applied.
+correction never appears as a phase step; messages ahead of the estimate by more
+than ``step_limit`` are reported (the agent holds) instead of being applied, and
+messages behind it by more were only delayed (array time never runs backwards
+within an epoch): they are ignored.
 """
 
 from __future__ import annotations
@@ -54,7 +56,8 @@ class ClockSync:
         return self.offset is not None
 
     def observe(self, array_time: float, received: float, epoch: int | None = None) -> bool:
-        """Add one clock message; returns False if it disagrees by more than the step limit.
+        """Add one clock message; returns False when three in a row are ahead of the
+        estimate by more than the step limit (a jump; messages that late are only delay).
 
         A new ``epoch`` (a restarted coordinator) resets the estimate.
         """
