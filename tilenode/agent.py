@@ -196,9 +196,12 @@ class Agent:
             self._subs.append(session.liveliness().declare_subscriber(
                 k.link_alive(nb), direct(inbox.callback), history=True))
             self._pubs[d] = session.declare_publisher(k.link(idx, d), congestion_control=drop,
-                                                      express=True)
-        # states are telemetry: Zenoh may batch them with others (not express), which
-        # costs the loop less per put; the neighbour links above are sent at once
+                                                      express=False)
+        # not express, links and states alike: an express put writes to the socket on this
+        # loop's thread, one write per put; otherwise Zenoh's tx thread sends a tick's puts
+        # together, at once when the link is idle (loopback through a router: link delay
+        # p50 0.29 ms either way; 10 tile processes at 100 Hz: 4.9-5.6 instead of 5.6-6.5 %
+        # of a core each, in 4 interleaved pairs of runs)
         self._pubs["state"] = session.declare_publisher(
             k.tile_state(self.config.tile_id), congestion_control=drop, express=False)
         self._tokens = [session.liveliness().declare_token(k.tile_alive(self.config.tile_id)),
