@@ -26,8 +26,9 @@ GRID, RATE = "1x4", 50.0  # Hz: gentle on a shared 2-core machine
 PLACE = {1: "a", 2: "a", 3: "b", 4: "b"}
 INDEX = {1: (0, 0), 2: (1, 0), 3: (2, 0), 4: (3, 0)}
 SKEW = {2: ("-3", "-150"), 3: ("5", "200"), 4: ("5", "200")}  # s, ppm
-#: s; relaxed from 0.12 and 0.3 like the other process tests: other jobs load this 2-core
-#: machine to 10+, which delays messages by more than the defaults now and then
+#: s; relaxed from 0.12 and 0.3 like the other process tests (and the overrun limit from 5
+#: to 100: a tile once held on "5 control-loop overruns in a row" under CI's load): other
+#: jobs load this 2-core machine to 10+, which delays messages by more than the defaults
 NEIGHBOUR_TIMEOUT, CLOCK_TIMEOUT = 0.5, 0.6
 SETTLE = 4.0  # s after all tiles are active, before measuring the skew
 LOCAL = "tcp/127.0.0.1:7447"  # each host's own router, on its loopback
@@ -70,7 +71,7 @@ class Array:
                 "-m", "tilenode", "--id", str(tid), "--index", "{},{}".format(*INDEX[tid]),
                 "--backend", "sim", "--connect", self.tile_connect, "--rate", str(RATE), *GEOM,
                 "--arm", "--neighbour-timeout", str(NEIGHBOUR_TIMEOUT),
-                "--clock-timeout", str(CLOCK_TIMEOUT),
+                "--clock-timeout", str(CLOCK_TIMEOUT), "--overrun-limit", "100",
                 *(["--test-clock-offset", skewed[0], "--test-clock-drift", skewed[1]]
                   if skewed else [])])
 

@@ -97,7 +97,9 @@ async def test_watchdog_stops_the_motors_when_the_host_goes_silent(tmp_path):
         assert np.abs(model.speed).min() > 1.0
         t0 = time.monotonic()
         await asyncio.sleep(0.03)
-        assert np.abs(model.speed).min() > 1.0  # not before the watchdog time
+        # not before the watchdog time (unless a host stall took this check past it: the
+        # board's clock runs on while the process is stopped; seen once under CI's load)
+        assert np.abs(model.speed).min() > 1.0 or time.monotonic() - t0 > 0.08
         while np.abs(model.speed).max() >= STOPPED and time.monotonic() - t0 < 2.0:
             await asyncio.sleep(0.005)
         stopped_after = time.monotonic() - t0
