@@ -31,7 +31,9 @@ def test_serial_agent_follows_pattern_survives_unplug_and_resumes_after_rearm(tm
         procs.start_coordinator()
         procs.agents[1] = procs._popen("tile1", [
             "-m", "tilenode", "--id", "1", "--index", "0,0", "--backend", "serial",
-            "--port", str(link), "--connect", procs.endpoint, *procs.geometry_args(), "--arm"])
+            "--port", str(link), "--connect", procs.endpoint, *procs.geometry_args(), "--arm",
+            # not measured here: relaxed like the other process tests, for a stalling host
+            "--clock-timeout", "0.6", "--overrun-limit", "100"])
         with Monitor(procs.endpoint, history=5000) as mon:
             assert mon.wait_for(lambda m: m.latest.get(1, {}).get("mode") == "active", 30), (
                 mon.snapshot(), procs.log("tile1")[-2000:])
