@@ -187,7 +187,11 @@ class Monitor:
         return False
 
     def put(self, key: str, payload: bytes) -> None:
-        self.session.put(key, payload)
+        """Put a command or update (BLOCK: Zenoh's default DROP discards it when a queue on
+        its way is full)."""
+        import zenoh
+
+        self.session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
 def _decode(payload: bytes) -> dict[str, Any] | None:

@@ -36,7 +36,12 @@ def base(mode: str, listen: list[str], connect: list[str]) -> dict:
         conf["transport"]["link"]["tx"]["queue"] = {"congestion_control": {
             "block": {"wait_before_close": WAIT_BEFORE_CLOSE_US}}}
     if mode == "peer":  # learn the other peers' listeners from the router and connect to them
-        conf["scouting"]["gossip"] = {"enabled": True, "autoconnect": {"peer": ["router", "peer"]}}
+        # only the peer with the greater id connects to another peer: when both opened at once
+        # with user/password, Zenoh refused the duplicate (Close INVALID, eclipse-zenoh/zenoh
+        # #2577) and in 2 of 25 starts under load the two never reached each other
+        conf["scouting"]["gossip"] = {
+            "enabled": True, "autoconnect": {"peer": ["router", "peer"]},
+            "autoconnect_strategy": {"peer": {"to_router": "always", "to_peer": "greater-zid"}}}
     return conf
 
 
