@@ -18,7 +18,7 @@ from tilenode.bridge import Inbox
 from tilenode.cli_util import CliError, run_cli
 from tilenode.keys import Keys
 from tilenode.zconfig import add_zenoh_args, options_from_args
-from tilenode.zsession import close_session, open_session
+from tilenode.zsession import close_session, open_session, put_command
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,7 +73,7 @@ async def _set(args: argparse.Namespace, session: Any, keys: Keys) -> int:
             r.ok.payload.to_bytes() for r in session.get(keys.pattern, timeout=args.timeout)
             if r.ok is not None])
         known = _version(before[0]) if before else -1
-        session.put(keys.pattern_set, json.dumps(update).encode(), congestion_control=_block())
+        put_command(session, keys.pattern_set, json.dumps(update).encode())
         async with asyncio.timeout(args.timeout):
             while True:
                 msg = await inbox.get(timeout=args.timeout)
@@ -131,7 +131,7 @@ def _run(args: argparse.Namespace) -> int:
             key = keys.arm if args.id is None else keys.tile_cmd(args.id)
             if args.id is not None:
                 payload = {"op": args.command}
-            session.put(key, codec.encode(payload), congestion_control=_block())
+            put_command(session, key, codec.encode(payload))
             await asyncio.sleep(0.2)  # let the put leave before the session closes
             print(f"{args.command} sent on {key}")
             return 0
@@ -148,11 +148,3 @@ def _run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     return run_cli(build_parser(), sys.argv[1:] if argv is None else argv)
-
-
-def _block() -> Any:
-    """A command must not be lost: Zenoh's default for a put (DROP) discards it when a queue
-    on its way is full; BLOCK waits for room instead."""
-    import zenoh
-
-    return zenoh.CongestionControl.BLOCK

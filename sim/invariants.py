@@ -68,6 +68,8 @@ class InvariantChecker:
                 prev = None  # a revived tile starts fresh
             where = f"tile {tid} t={bus.now:.3f} mode={c.mode} reason={c.reason!r}"
             meas = b.model.theta
+            # the real time since the last check (a host stall gives the legs longer to move)
+            elapsed = bus.now - prev.now if prev is not None else dt
             # the last step of a ramp to rest (possibly its only one, for a tile already at
             # rest) is sent with resting already False and "(at rest)" in the reason
             rest_step = c.mode == HOLD and (c.resting or (prev is not None and prev.rest) or (
@@ -77,9 +79,7 @@ class InvariantChecker:
                 assert np.all(sent >= g.theta_min - EPS) and np.all(sent <= g.theta_max + EPS), \
                     f"{where}: setpoint {sent} outside [{g.theta_min}, {g.theta_max}] rad"
                 ref = prev.sent if prev is not None and prev.sent is not None else meas
-                # speeds over the real time since the last check (a host stall gives the
-                # legs longer to move), and never a step longer than 3 ticks' worth
-                elapsed = bus.now - prev.now if prev is not None else dt
+                # speeds over the real interval, and never a step longer than 3 ticks' worth
                 step = float(np.max(np.abs(sent - ref)))
                 assert step <= 3 * dt * cfg.max_speed + 1e-6, \
                     f"{where}: setpoint step {step:.4f} rad > 3 ticks at {cfg.max_speed} rad/s"
@@ -104,7 +104,7 @@ class InvariantChecker:
                                                                    not rest_step)
             if still_mode:
                 assert not b.commanded, f"{where}: setpoint {b.sent} sent while not armed"
-            held_for = (prev.held_for + bus.now - prev.now if prev is not None else dt) if \
+            held_for = (prev.held_for if prev is not None else 0.0) + elapsed if \
                 not b.commanded else 0.0
             if still_mode and held_for > self.settle:
                 s = float(np.max(np.abs(b.model.speed)))

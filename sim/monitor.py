@@ -19,6 +19,7 @@ from tilenode import codec
 from tilenode.bridge import direct
 from tilenode.keys import Keys
 from tilenode.zconfig import ZenohOptions
+from tilenode.zsession import put_command
 
 STATE_QUEUE = 200_000  # states Zenoh holds between two drains (beyond that the oldest go)
 DRAIN_PERIOD = 0.01  # s between drains: the arrival times in `history` have this granularity
@@ -187,11 +188,8 @@ class Monitor:
         return False
 
     def put(self, key: str, payload: bytes) -> None:
-        """Put a command or update (BLOCK: Zenoh's default DROP discards it when a queue on
-        its way is full)."""
-        import zenoh
-
-        self.session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+        """Put a command or update (:func:`tilenode.zsession.put_command`)."""
+        put_command(self.session, key, payload)
 
 
 def _decode(payload: bytes) -> dict[str, Any] | None:

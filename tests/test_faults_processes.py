@@ -37,6 +37,13 @@ def _array(relaxed: bool = True, tile_args: tuple[str, ...] | None = None,
     return ArrayProcesses(SpawnConfig(grid="1x3", pattern=MOVING, tile_args=tile_args, **kw))
 
 
+def _detection(hold: dict[int, dict], t0: float) -> tuple[dict, dict]:
+    """(s from t0 to each tile's first hold state, s from t0 to when that tick was due): a
+    busy host can start the detecting tick late, which says nothing about the protocol."""
+    detect = {tid: s["mono"] - t0 for tid, s in hold.items()}
+    return detect, {tid: detect[tid] - max(0.0, s["lateness"]) for tid, s in hold.items()}
+
+
 def _lost(s) -> bool:
     return s["mode"] == "hold" and "lost" in s["reason"]
 
@@ -56,12 +63,11 @@ def test_sigkill_neighbours_hold_within_50ms_and_tile_rejoins_in_phase() -> None
                             m.latest[3]["mode"] == "hold", 5)
         hold = {tid: first(mon, tid, t_kill, lambda s: s["mode"] == "hold") for tid in (1, 3)}
         assert all(_lost(s) for s in hold.values()), hold
-        detect = {tid: s["mono"] - t_kill for tid, s in hold.items()}
-        # typically 4-17 ms (goal 50 ms); judged on when the detecting tick was due (a host
-        # stall can start it late) with room for one stall of the router, whose threads
-        # carry the liveliness withdrawal (seen: 53 and 60 ms once, on a host that stalled
-        # every process for 100-270 ms now and then), and raw within 0.3 s
-        due = {tid: detect[tid] - max(0.0, s["lateness"]) for tid, s in hold.items()}
+        # typically 4-17 ms (goal 50 ms); judged on when the detecting tick was due with room
+        # for one stall of the router, whose threads carry the liveliness withdrawal (seen:
+        # 53 and 60 ms once, on a host that stalled every process for 100-270 ms now and
+        # then), and raw within 0.3 s
+        detect, due = _detection(hold, t_kill)
         print(f"\nSIGKILL detected by neighbours after {detect} s (ticks due after {due} s)")
         assert max(due.values()) < 0.1 and max(detect.values()) < 0.3, (detect, due)
         time.sleep(0.3)
@@ -105,10 +111,9 @@ def test_sigstop_detected_by_heartbeat_within_150ms() -> None:
             os.kill(procs.agents[2].pid, signal.SIGCONT)
         hold = {tid: first(mon, tid, t_stop, lambda s: s["mode"] == "hold") for tid in (1, 3)}
         assert all("neighbour" in s["reason"] for s in hold.values()), hold
-        detect = {tid: s["mono"] - t_stop for tid, s in hold.items()}
-        # the heartbeat's own latency: when the detecting tick was due (a busy host can
-        # start it late, which says nothing about the protocol; seen: 0.16 s, 25 ms late)
-        due = {tid: detect[tid] - max(0.0, s["lateness"]) for tid, s in hold.items()}
+        # the heartbeat's own latency: when the detecting tick was due (seen: 0.16 s, the
+        # tick 25 ms late)
+        detect, due = _detection(hold, t_stop)
         print(f"\nSIGSTOP detected by neighbours after {detect} s (ticks due after {due} s)")
         assert max(due.values()) < 0.15, (detect, due)
         assert max(detect.values()) < 0.3, (detect, due)

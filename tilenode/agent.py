@@ -189,7 +189,7 @@ class Agent:
         k, idx = self.keys, self.config.index
         drop = self._drop = zenoh.CongestionControl.DROP
         self._subs = [session.declare_subscriber(key, direct(inbox.callback)) for key in (
-            k.clock, k.pattern, k.arm, k.tile_cmd(self.config.tile_id))]
+            k.clock, k.pattern, k.arm, self._cmd_key)]
         for key, d in self._facing.items():
             self._subs.append(self._polled.declare(session, key))
             nb = self.links[d].neighbour

@@ -193,16 +193,25 @@ class Controller:
     # ----- the tick -----------------------------------------------------
     def pattern_pose(self, t: float) -> Array | None:
         """Target pose at array time t from the versions in force (blended)."""
-        while self.pending and self.pending[0].apply_at <= t:
-            nxt = self.pending.pop(0)
-            self.previous = self.current if self.current and \
-                nxt.apply_at > t - self.config.blend else None
-            self.current = nxt
+        self.current, self.previous, taken = self._in_force(t)
+        del self.pending[:taken]
         if self.current is None:
             return None
         if self.previous is not None and t - self.current.apply_at >= self.config.blend:
             self.previous = None
         return np.array(self._blended(t, self.current, self.previous))
+
+    def _in_force(self, t: float) -> tuple[Versioned | None, Versioned | None, int]:
+        """(current, previous, number of pending versions taken) at array time t: each
+        pending version whose apply_at has come replaces the current one, which stays as the
+        previous while the blend from it lasts."""
+        cur, prev, taken = self.current, self.previous, 0
+        for nxt in self.pending:
+            if nxt.apply_at > t:
+                break
+            prev = cur if cur and nxt.apply_at > t - self.config.blend else None
+            cur, taken = nxt, taken + 1
+        return cur, prev, taken
 
     def _blended(self, t: float, current: Versioned, previous: Versioned | None,
                  ) -> tuple[float, float, float]:
@@ -279,12 +288,7 @@ class Controller:
         consuming pending versions (what the tile shares as its next pose)."""
         if self.current is None:
             return None
-        cur, prev = self.current, self.previous
-        for nxt in self.pending:
-            if nxt.apply_at > t:
-                break
-            prev = cur if nxt.apply_at > t - self.config.blend else None
-            cur = nxt
+        cur, prev, _ = self._in_force(t)
         return np.array(self._blended(t, cur, prev))
 
     # ----- helpers ------------------------------------------------------

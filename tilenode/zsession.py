@@ -16,6 +16,14 @@ from tilenode.zconfig import ZenohOptions
 log = logging.getLogger(__name__)
 
 
+def put_command(session, key: str, payload: bytes) -> None:  # session: zenoh.Session
+    """Put a command or a parameter update: BLOCK, because Zenoh's default for a put (DROP)
+    discards it when a queue on its way is full, and a command must not be lost."""
+    import zenoh
+
+    session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
 async def open_session(opts: ZenohOptions, stop: asyncio.Event | None = None,
                        cap: float = 2.0, attempts: int | None = None):  # -> zenoh.Session
     """Open a session, retrying (0.05 s doubling to ``cap`` s, ±25 % jitter)."""
