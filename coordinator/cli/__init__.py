@@ -1,5 +1,5 @@
 """``coordinator``: run the coordinator, or a subcommand (set, get, arm, disarm, status,
-provision)."""
+provision, goal)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "disarm": "coordinator.cli.client",
     "status": "coordinator.cli.status",
     "provision": "coordinator.cli.provision",
+    "goal": "coordinator.cli.goal",
 }
 
 

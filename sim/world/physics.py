@@ -6,7 +6,9 @@ mm in the array frame. ``mujoco`` is imported lazily (the ``objects`` extra).
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -170,12 +172,12 @@ class WorldSim:
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` timesteps with the current servo targets."""
-        if not self._corners:
-            self._mj.mj_step(self.model, self.data, nstep=n)
-            return
-        for _ in range(n):
-            self._mj.mj_step(self.model, self.data)
-            self.place_corners()
+        self._mj.mj_step(self.model, self.data, nstep=n)
+        self.place_corners()  # after the steps: the corners move as slowly as the strips
+
+    def step_physics(self) -> None:
+        """One timestep, the corner patches left where they are (see :meth:`step`)."""
+        self._mj.mj_step(self.model, self.data)
 
     def place_corners(self) -> None:
         """Put each corner patch level, as low as the lowest of the four strip sides
@@ -189,10 +191,39 @@ class WorldSim:
         pos[:, 2] = p[:, :, 2].min(axis=1)
         d.mocap_pos[self._corner_mocap] = pos
 
+    def save_state(self) -> np.ndarray:
+        """The full simulation state (to :meth:`restore_state` after an unstable step)."""
+        mj = self._mj
+        spec = mj.mjtState.mjSTATE_INTEGRATION
+        out = np.empty(mj.mj_stateSize(self.model, spec))
+        mj.mj_getState(self.model, self.data, out, spec)
+        return out
+
+    def restore_state(self, state: np.ndarray) -> None:
+        """Back to a :meth:`save_state`; MuJoCo's warnings cleared."""
+        mj = self._mj
+        mj.mj_setState(self.model, self.data, state, mj.mjtState.mjSTATE_INTEGRATION)
+        w = mj.mjtWarning
+        for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC):
+            self.data.warning[k].number = 0
+        mj.mj_forward(self.model, self.data)
+
+    @contextlib.contextmanager
+    def timestep(self, dt: float) -> Iterator[None]:
+        """Step with timestep ``dt`` s inside the block."""
+        old = self.model.opt.timestep
+        self.model.opt.timestep = dt
+        try:
+            yield
+        finally:
+            self.model.opt.timestep = old
+
     def unstable(self) -> bool:
-        """True once MuJoCo reported a bad acceleration (the state is then garbage)."""
-        bad = self._mj.mjtWarning.mjWARN_BADQACC
-        return bool(self.data.warning[bad].number > 0)
+        """True once MuJoCo reported a bad position, velocity or acceleration (it has then
+        reset its data: the state is not the one stepped from)."""
+        w = self._mj.mjtWarning
+        return any(self.data.warning[k].number > 0
+                   for k in (w.mjWARN_BADQPOS, w.mjWARN_BADQVEL, w.mjWARN_BADQACC))
 
     # ----- readings -----------------------------------------------------
     def plate_joints(self) -> Array:

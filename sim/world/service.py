@@ -37,6 +37,9 @@ from tilenode.wire.messages import Clock, WorldCommand, WorldLegs, WorldStatus, 
 
 log = logging.getLogger(__name__)
 
+#: After an unstable step the world steps at 1/FINE of its timestep for FINE_TICKS ticks.
+FINE, FINE_TICKS = 4, 200
+
 
 @dataclass(frozen=True)
 class WorldConfig:
@@ -87,6 +90,7 @@ class World:
         self._epoch: int | None = None
         self.skipped = 0.0
         self.unstable = 0
+        self._fine_until = 0  # ticks before this one run in substeps (after an instability)
         self.ticks = 0
         self.bad_messages = 0
         self._pubs: dict[str, Publisher] = {}
@@ -159,25 +163,49 @@ class World:
 
     # ----- the tick -----------------------------------------------------
     def tick(self) -> None:
-        """Advance one tick: motors, plate targets, physics; then publish."""
-        sim, n, dt = self.sim, self.steps_per_tick, self.config.timestep
+        """Advance one tick: motors, plate targets, physics; then publish.
+
+        When MuJoCo reports an unstable step (a taut strip between stiff plates; MuJoCo then
+        resets its data), the tick is run again from the state before it in substeps of a
+        quarter of the timestep, and so are the next ``FINE_TICKS`` ticks (counted in
+        :attr:`unstable`); only if that fails too is the world reset to rest.
+        """
+        sim = self.sim
         c0 = time.process_time()
         q_end = pose_to_joints(self.drives.step(self.tick_dt))
         q0 = self._q
-        v = (q_end - q0) / self.tick_dt
-        for s in range(1, n + 1):
-            sim.drive(q0 + v * (s * dt), v)
-            sim.step()
-        self._q = q_end
-        if sim.unstable() or not np.all(np.isfinite(sim.data.qpos)):
+        saved = sim.save_state()
+        fine = self.ticks < self._fine_until
+        if not self._physics(q0, q_end, FINE if fine else 1):
             self.unstable += 1
-            log.warning("simulation unstable at t=%.3f s: reset to rest", self.sim_time)
-            t = self.sim_time
-            self.reset()
-            self.anchor = t - self.sim.time
+            sim.restore_state(saved)
+            self._fine_until = self.ticks + FINE_TICKS
+            if fine or not self._physics(q0, q_end, FINE):
+                # MuJoCo has reset its data by now (time included): start again at rest,
+                # on array time
+                log.warning("simulation unstable at array time %.3f s: reset to rest",
+                            self.array_time(self.clock()))
+                self.reset()
+                q_end = self._q
+        self._q = q_end
         self._step_cpu += time.process_time() - c0
         self.ticks += 1
         self._publish()
+
+    def _physics(self, q0: np.ndarray, q_end: np.ndarray, split: int) -> bool:
+        """Step the tick with the timestep divided by ``split``; False when unstable."""
+        sim = self.sim
+        n = self.steps_per_tick * split
+        dt = self.tick_dt / n
+        v = (q_end - q0) / self.tick_dt
+        with sim.timestep(dt):
+            for s in range(1, n + 1):
+                sim.drive(q0 + v * (s * dt), v)
+                sim.step_physics()
+                if sim.unstable():  # MuJoCo reset its data: stop here
+                    return False
+        sim.place_corners()
+        return not sim.unstable() and bool(np.all(np.isfinite(sim.data.qpos)))
 
     def _publish(self) -> None:
         t = self.sim_time
