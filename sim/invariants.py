@@ -23,9 +23,9 @@ tile:
 * nothing moves while not armed: in modes starting/inactive/fault/hold the backend is told
   to hold (no setpoint) unless the tile brakes or ramps to rest, and once held for
   ``settle`` s the measured leg speed is 0;
-* α ≤ L + tolerance on every link between live tiles, from the commanded
-  poses (the measured pose of a tile that did not command) and, with
-  ``meas_allowance`` mm, from the measured poses.
+* α ≤ L + tolerance on every link between live tiles from the commanded poses (the
+  measured pose of a tile that did not command) where at least one of the two commands,
+  and, with ``meas_allowance`` mm, from the measured poses.
 """
 
 from __future__ import annotations
@@ -199,6 +199,10 @@ class InvariantChecker:
         off = np.array([s.offset for _, _, s in pairs])
         lim = np.array([s.material for _, _, s in pairs]) + bus.array.tolerance
         ex_cmd = kin.alpha(a, b, off, g.plate_edge, g.plate_height) - lim
+        # a pair where neither tile commands moves only as its motors run down: that is the
+        # measured check's (below), not a command's
+        ex_cmd = np.where([bus.backends[t].commanded or bus.backends[n].commanded
+                           for t, n, _ in pairs], ex_cmd, -np.inf)
         ma = np.array([bus.pose(t) for t, _, _ in pairs])
         mb = np.array([bus.pose(n) for _, n, _ in pairs])
         ex_meas = kin.alpha(ma, mb, off, g.plate_edge, g.plate_height) - lim

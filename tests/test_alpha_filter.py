@@ -281,6 +281,33 @@ def test_alpha_wins_over_max_accel_only_when_a_neighbour_jumps_and_the_state_say
     assert moved < speed * DT - MAX_ACCEL * DT * DT  # harder than the bound: α wins
 
 
+@pytest.mark.timeout(60)
+def test_approaching_the_limit_at_speed_brakes_in_time_within_max_accel() -> None:
+    """A 2 Hz, 15 mm height oscillation (legs at up to ~2 rad/s) towards a still neighbour
+    whose limit cuts it at r = 78 mm: braking after reaching the limit would need far more
+    than max_accel, so the tile must start braking before it."""
+    nb = neighbour_for_limit_at(78.0)
+    c = Controller(LINK)
+    pattern = SinePattern(f_s=2.0, f_h=2.0, phi_max=0.0, h_max=15.0, r0=70.0)
+    c.offer_pattern(Versioned(1, 0.0, pattern))
+    theta, ok = inverse1(pattern.pose1(0.0, 0.0))
+    assert ok and theta is not None
+    c.tick(0.0, DT, theta, {"E": nb})
+    c.arm(0.0, theta)
+    t, cmds, alphas = 0.0, [], []
+    for _ in range(300):
+        t += DT
+        res = c.tick(t, DT, c.theta_cmd, {"E": nb})
+        assert not c.over_accel, (t, res.reason)
+        cmds.append(np.array(res.theta))
+        alphas.append(alpha1(res.cmd, nb.pose, (240.0, 0.0)))
+    v = np.diff(np.array(cmds), axis=0) / DT
+    assert np.abs(v).max() > 1.5  # at speed
+    assert L - 0.2 < max(alphas) <= L + 1e-9
+    _, accel = motion(cmds)
+    assert accel <= MAX_ACCEL + 1e-6
+
+
 def _guard_for_limit_at(r: float, forward) -> tuple:
     c = Controller(LINK)
     g = c.guard
@@ -369,3 +396,55 @@ def test_a_pattern_beyond_the_bounds_is_commanded_within_max_speed_and_max_accel
     assert np.abs(v).max() <= 2.5 + 1e-9
     assert (np.abs(np.diff(v, axis=0)) / DT).max() <= MAX_ACCEL + 1e-6
     assert (exact > 100) == rejoins  # on the pattern for a good part of every cycle
+
+
+@pytest.mark.timeout(120)
+def test_alpha_stays_within_l_of_a_neighbour_that_stops_commanding_while_its_legs_settle(
+        ) -> None:
+    """B at its limit: tile 1 dies just before α reaches L, its neighbour 2 brakes and
+    holds while tile 3 next to it runs on at the limit. Tile 2's legs still move after its
+    last command; it shares that command while they settle, so tile 3 keeps α ≤ L against
+    wherever tile 2's plate is (found by the stateful test)."""
+    import test_virtual_stateful as machine
+
+    bus = VirtualBus(SPEC, initial=machine.at_limit("B"), seed=1,
+                     motor=MotorConfig(substep=0.002))
+    chk = InvariantChecker()
+    bus.run(40, chk)
+    bus.arm()
+    bus.run(150, chk)
+    t_peak, period = machine.peak("B")
+    node = bus.nodes[1]
+    assert bus.run_until(lambda b: (t_peak - node.sync.array_time(b.now)) % period < 0.15,
+                         int(period * 100), chk)
+    bus.run(8, chk)
+    bus.kill_tile(1)
+    bus.run(1, chk)
+    bus.put(bus.keys.pattern_set, codec.encode(machine.at_limit("A")))
+    bus.run(60, chk)
+    assert bus.nodes[2].controller.mode == HOLD and chk.worst["alpha_cmd_excess"] > -0.2
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("before_peak", [0.1, 0.05, 0.02])
+def test_alpha_stays_within_l_of_a_neighbour_whose_device_faults_at_the_limit(
+        before_peak: float) -> None:
+    """B at its limit: tile 2's device is unplugged ``before_peak`` s before α reaches L.
+    It stops commanding, but its motors run on to their last setpoint; tiles 1, 3 and 5 run
+    on at the limit and must keep α ≤ L against wherever its plate is."""
+    import test_virtual_stateful as machine
+
+    bus = VirtualBus(SPEC, initial=machine.at_limit("B"), seed=1,
+                     motor=MotorConfig(substep=0.002))
+    chk = InvariantChecker()
+    bus.run(40, chk)
+    bus.arm()
+    bus.run(150, chk)
+    t_peak, period = machine.peak("B")
+    node = bus.nodes[1]
+    assert bus.run_until(
+        lambda b: (t_peak - node.sync.array_time(b.now)) % period < before_peak,
+        int(period * 100), chk)
+    bus.backends[2].inject("unplugged")
+    bus.run(60, chk)
+    assert bus.nodes[2].controller.mode == "fault" and chk.worst["alpha_cmd_excess"] > -0.2

@@ -149,9 +149,6 @@ def test_rearm_while_active_or_ramping_keeps_the_setpoint_continuous() -> None:
     """An arm put while a tile moves must not jump its setpoint back to the (lagging)
     measured legs: the checker bounds the step between consecutive setpoints."""
     bus, chk = _armed_bus()
-    # 2 Hz: each leg reverses 4-5 times a second and the pattern asks more than max_accel,
-    # so the tiles lag it and catch up; the bound of 6 is for the 0.25-0.5 Hz presets
-    chk.max_reversals = 8
     bus.put(bus.keys.pattern_set, codec.encode({"f_s": 2.0, "f_h": 2.0}))
     bus.run(200, chk)
     assert bus.errors == [] and chk.worst["speed"] > 1.5  # legs near the speed limit

@@ -23,6 +23,7 @@ import os
 import random
 
 import hypothesis.strategies as st
+import pytest
 from hypothesis import HealthCheck, Phase, settings
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
@@ -36,6 +37,8 @@ from tilenode.node.control import ACTIVE
 from tilenode.wire import codec
 
 SPEC = ArraySpec(tiles=grid_tiles(2, 3))
+# 20 runs take ~30 s of CPU; a shared, loaded machine runs them several times slower
+pytestmark = pytest.mark.timeout(600)
 
 
 @functools.cache
@@ -45,12 +48,31 @@ def at_limit(preset: str) -> dict:
 
 
 @functools.cache
-def peak(preset: str) -> tuple[float, float]:
-    """(array time of the largest α in a period, the period) of ``at_limit(preset)``, s."""
+def peak(preset: str, shift: float = 0.0) -> tuple[float, float]:
+    """(array time of the largest α in a period, the period) of ``at_limit(preset)`` run
+    ``shift`` s ahead (s)."""
     book = PatternBook(SPEC, margin=0.0)
-    pattern = book.propose(at_limit(preset), 0.0).pattern
+    pattern = book.propose(ahead(preset, shift), 0.0).pattern
     res = link_lmin(pattern, book.links(0.0))
     return float(res.t_worst[int(res.lmin.argmax())]), res.period
+
+
+def ahead(preset: str, shift: float) -> dict:
+    """``at_limit(preset)`` running ``shift`` s ahead (its phases advanced)."""
+    p = PatternBook(SPEC, margin=0.0).propose(at_limit(preset), 0.0).pattern
+    return {**at_limit(preset), "ph_s": math.tau * p.f_s * shift,
+            "ph_h": math.tau * p.f_h * shift}
+
+
+#: array time (s) at which the array is armed and past its arm ramp in ArrayMachine.start
+ARMED_AT = 2.1
+
+
+@functools.cache
+def start_shift() -> float:
+    """s to run B ahead so that α first reaches L 0.15 s after ARMED_AT."""
+    t_peak, period = peak("B")
+    return (t_peak - ARMED_AT - 0.15) % period
 
 
 valid_updates = st.fixed_dictionaries({}, optional={
@@ -76,7 +98,7 @@ class ArrayMachine(RuleBasedStateMachine):
     @initialize()
     def start(self) -> None:
         # 2 ms motor substeps (default 1 ms) halve the plant's cost; the controller is the same
-        self.bus = VirtualBus(SPEC, initial=at_limit("B"), seed=1,
+        self.bus = VirtualBus(SPEC, initial=ahead("B", start_shift()), seed=1,
                               motor=MotorConfig(substep=0.002))
         self.check = InvariantChecker()
         self.armed_since_restart = True
@@ -84,7 +106,7 @@ class ArrayMachine(RuleBasedStateMachine):
         # start every run following B at its limit, 0.15 s before α reaches L
         self.bus.arm()
         self.bus.run(150, self._each)
-        t_peak, period = peak("B")
+        t_peak, period = peak("B", start_shift())
         node = self.bus.nodes[min(self.bus.nodes)]
         self.bus.run_until(lambda b: (t_peak - node.sync.array_time(b.now)) % period < 0.15,
                            int(period * 100), self._each)

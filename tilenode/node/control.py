@@ -1,29 +1,22 @@
 """The tile's control law for one tick. Pure: no I/O, no clocks (time is passed in).
 Plain floats throughout: poses (δ, φ, r) and leg angles are tuples of three floats.
 
-Each tick the node calls :meth:`Controller.tick` with the array time of the
-tick, the measured leg angles and what its neighbours last shared. The
-controller returns what to command (or that the backend must hold) and why.
+:meth:`Controller.tick` takes the array time, the measured legs and what the neighbours
+last shared, and returns what to command (or that the backend must hold) and why. Every
+command is one step from the last command, planned then filtered:
 
-Every command is one step from the last command, planned then filtered:
-
-1. Target from the pattern in force (blended across version changes, and ramped from
-   the last command after arming); an unreachable target is never commanded (the legs
-   brake instead).
-2. The nominal step (:mod:`~tilenode.node.tracking`): onto the target when the leg speed
-   bound ``max_speed`` and acceleration bound ``max_accel`` allow it, else catching up
-   with it smoothly. In hold the step brakes the legs to a stop at ``max_accel``; on the
-   ramp to rest it is a trapezoid from the legs' current speed.
-3. The α guard (:mod:`~tilenode.node.guard`) keeps the largest fraction of that step whose
-   pose keeps α ≤ L + tolerance on every link, slowing down smoothly near the limit. If
-   only a harder stop than ``max_accel`` keeps α within the limit, α wins and the tick
-   says so (:attr:`Controller.over_accel`, the reason).
+1. Target from the pattern in force (blended across version changes, ramped from the last
+   command after arming); an unreachable target is never commanded (the legs brake).
+2. The nominal step (:mod:`~tilenode.node.tracking`): onto the target when ``max_speed``
+   and ``max_accel`` allow it, else catching up with it smoothly; in hold, braking to a
+   stop at ``max_accel``; on the ramp to rest, a trapezoid from the current speed.
+3. The α guard (:mod:`~tilenode.node.guard`) keeps the largest fraction of that step that
+   keeps α ≤ L + tolerance on every link, slowing down smoothly near the limit; if only a
+   harder stop than ``max_accel`` does, α wins and the tick says so (``over_accel``).
 
 The tile shares the step it plans for the next tick (its next pose) and its current
-command, so a neighbour checks against both ends of the step this tile may take.
-
-The mode lives in :class:`~tilenode.node.supervisor.Supervisor`; the controller reads
-it and changes it only through the supervisor's methods.
+command: a neighbour checks against both ends of the step this tile may take. The mode
+lives in :class:`~tilenode.node.supervisor.Supervisor`, changed only through its methods.
 """
 
 from __future__ import annotations
@@ -33,17 +26,8 @@ from dataclasses import dataclass, field
 
 from tilenode.core.arrayspec import LinkSpec
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.core.kinematics import (
-    Pose,
-    alpha_facing,
-    corners,
-    facing_plan,
-    floats3,
-    forward,
-    inverse,
-)
+from tilenode.core.kinematics import Pose, floats3, forward, inverse
 from tilenode.core.patterns import Versioned
-from tilenode.core.ramps import smoothstep
 from tilenode.node import tracking
 from tilenode.node.guard import AlphaGuard, Verdict
 from tilenode.node.neighbours import Neighbour
@@ -92,7 +76,7 @@ class ControlConfig:
     blend: float = 1.0
     rest: tuple[float, float, float] = (0.0, 0.0, 70.0)
     barrier_accel: float = 20.0
-    barrier_zone: float = 3.0
+    barrier_zone: float = 1.0
 
 
 @dataclass
@@ -111,17 +95,6 @@ class TickResult:
     reason: str = ""
     version: int = 0
     applied: float = 1.0
-
-
-def _fraction(theta_c: Legs, theta_new: Legs, goal: Legs) -> float:
-    """How much of the step theta_c → goal the step theta_c → theta_new covers, in [0, 1]
-    (the projection onto it)."""
-    g = [b - a for a, b in zip(theta_c, goal, strict=True)]
-    n = g[0] * g[0] + g[1] * g[1] + g[2] * g[2]
-    if n < 1e-24:
-        return 1.0
-    d = sum((b - a) * x for a, b, x in zip(theta_c, theta_new, g, strict=True))
-    return min(1.0, max(0.0, d / n))
 
 
 class Controller:
@@ -160,7 +133,6 @@ class Controller:
         self._peeked: tuple[Pose, Legs | None] | None = None  # IK of the shared next target
         self._arm_from: tuple[float, Legs] | None = None
         self._arm_duration = 0.0
-        self._plans = {d: facing_plan(ln.offset) for d, ln in links.items()}
         rest_theta, ok = inverse(cfg.rest, geometry)
         self._rest_theta: Legs | None = rest_theta if ok else None
 
@@ -279,15 +251,15 @@ class Controller:
             sup.pattern_known()
         if sup.mode == HOLD and sup.resting:
             self._braking = False
-            return self._rest_step(t, dt, theta_meas, neighbours, version)
+            return self._stop_step(t, dt, theta_meas, neighbours, version, rest=True)
         if self._braking and sup.mode in (HOLD, INACTIVE):
-            return self._brake_step(t, dt, neighbours, version)
+            return self._stop_step(t, dt, theta_meas, neighbours, version, rest=False)
         self._braking = False
         if sup.mode != ACTIVE or target is None:
             self.theta_cmd, self.cmd, self.speed = None, None, ZERO
             self._peeked = None
             return TickResult(sup.mode, None, None, meas_pose,
-                              self._alphas(meas_pose, neighbours), sup.reason, version)
+                              self.guard.measured(meas_pose, neighbours), sup.reason, version)
         if self.theta_cmd is None:
             self._start_ramp(t, theta_meas)
         theta_c = self.theta_cmd
@@ -299,8 +271,10 @@ class Controller:
             self._target_prev = self._target_speed = None
             nom = tracking.brake(theta_c, self.speed, dt, cfg.max_accel)
             v = self._step(theta_c, nom, None, _at_bound, dt)
-            return self._result(ACTIVE, v, version, t, dt, v.why or "target outside the "
-                                "workspace: braking", tracking_next=False)
+            self.applied = 0.0
+            why = v.why or "target outside the workspace: braking"
+            sup.note(why)
+            return self._result(ACTIVE, v, version, t, dt, why, tracking_next=False)
         theta_t = self._arm_ramp(t, goal, commit=True)
         nom, exact = tracking.follow(theta_c, self.speed, theta_t, self._target_prev,
                                      self._target_speed, dt, cfg.max_speed, cfg.max_accel)
@@ -313,7 +287,7 @@ class Controller:
             (theta_t[0] - tp[0]) / dt, (theta_t[1] - tp[1]) / dt, (theta_t[2] - tp[2]) / dt)
         self._target_prev = theta_t
         following = exact and v.s == 1.0 and theta_t is goal
-        self.applied = 1.0 if following else _fraction(theta_c, v.theta, goal)
+        self.applied = 1.0 if following else tracking.fraction(theta_c, v.theta, goal)
         why = v.why
         if not why and not following:
             why = "arming: ramping to the pattern" if self._arm_from is not None else \
@@ -324,14 +298,14 @@ class Controller:
     # ----- steps --------------------------------------------------------
     def _step(self, theta_c: Legs, nom: Legs, pose_nom: Pose | None,
               s_lo: Callable[[], float], dt: float) -> Verdict:
-        """Filter the nominal step, clamp it to the leg limits and make it the command."""
-        v = self.guard.filter(theta_c, self.cmd or self._forward(theta_c), nom, pose_nom,
-                              s_lo, dt)
-        g = self.geometry
+        """Clamp the nominal step to the leg limits, filter it, make it the command (every
+        fraction of a step between poses within the limits is within them)."""
+        lo, hi = self.geometry.theta_min, self.geometry.theta_max
+        if not (lo <= nom[0] <= hi and lo <= nom[1] <= hi and lo <= nom[2] <= hi):
+            nom, pose_nom = floats3(self.geometry.clamp_legs(list(nom))), None
+        assert self.cmd is not None
+        v = self.guard.filter(theta_c, self.cmd, nom, pose_nom, s_lo, dt, self.speed)
         th = v.theta
-        if not all(g.theta_min <= x <= g.theta_max for x in th):
-            th = floats3(g.clamp_legs(list(th)))
-            v = Verdict(th, self._forward(th), v.s, v.alphas, v.why, v.over_accel)
         self.speed = ((th[0] - theta_c[0]) / dt, (th[1] - theta_c[1]) / dt,
                       (th[2] - theta_c[2]) / dt)
         self.theta_cmd, self.cmd = th, v.pose
@@ -364,41 +338,32 @@ class Controller:
                                      self._target_speed, dt, cfg.max_speed, cfg.max_accel)
         return nxt if exact and theta_t is goal else self._forward(nom)
 
-    def _brake_step(self, t: float, dt: float, neighbours: Mapping[str, Neighbour],
-                    version: int) -> TickResult:
-        """Hold or disarm while moving: decelerate to a stop at max_accel, α permitting."""
-        theta_c = self.theta_cmd
-        assert theta_c is not None
-        self.step_kind = "brake"
-        self.guard.begin(neighbours, t, dt)
-        nom = tracking.brake(theta_c, self.speed, dt, self.config.max_accel)
-        v = self._step(theta_c, nom, None, _at_bound, dt)
-        self.applied = v.s
-        if not any(self.speed):
-            self._braking = False
-        return self._result(self.sup.mode, v, version, t, dt, v.why, tracking_next=False)
-
-    def _rest_step(self, t: float, dt: float, theta_meas: Legs,
-                   neighbours: Mapping[str, Neighbour], version: int) -> TickResult:
+    def _stop_step(self, t: float, dt: float, theta_meas: Legs,
+                   neighbours: Mapping[str, Neighbour], version: int, rest: bool,
+                   ) -> TickResult:
+        """Hold or disarm while moving: brake to a stop at max_accel; or the ramp to rest
+        (from the legs' commanded speed); α permitting."""
         cfg = self.config
-        if self.theta_cmd is None:
-            self.theta_cmd, self.cmd = theta_meas, self._forward(theta_meas)
-            self.speed = ZERO
-        theta_c = self.theta_cmd
-        self.step_kind = "rest"
-        rest_theta = self._rest_theta or theta_c
+        if self.theta_cmd is None:  # never commanded: ramp from the measured legs
+            self.theta_cmd, self.cmd, self.speed = theta_meas, self._forward(theta_meas), ZERO
+        theta_c, speed = self.theta_cmd, self.speed
+        self.step_kind = "rest" if rest else "brake"
         self.guard.begin(neighbours, t, dt)
-        nom = tracking.to_rest(theta_c, self.speed, rest_theta, cfg.ramp_speed,
-                               cfg.ramp_accel, cfg.max_accel, dt)
-        speed = self.speed
-        v = self._step(theta_c, nom, None, lambda: tracking.accel_floor(
-            theta_c, speed, nom, dt, cfg.max_accel), dt)
+        rest_theta = self._rest_theta or theta_c
+        if rest:
+            nom = tracking.to_rest(theta_c, speed, rest_theta, cfg.ramp_speed, cfg.ramp_accel,
+                                   cfg.max_accel, dt)
+            v = self._step(theta_c, nom, None, lambda: tracking.accel_floor(
+                theta_c, speed, nom, dt, cfg.max_accel), dt)
+            if all(abs(a - b) < 1e-4 for a, b in zip(v.theta, rest_theta, strict=True)) and \
+                    all(abs(x) < 1e-6 for x in self.speed):
+                self.sup.at_rest()
+        else:
+            v = self._step(theta_c, tracking.brake(theta_c, speed, dt, cfg.max_accel), None,
+                           _at_bound, dt)
+            self._braking = any(self.speed)
         self.applied = v.s
-        done = all(abs(a - b) < 1e-4 for a, b in zip(v.theta, rest_theta, strict=True)) and \
-            all(abs(s) < 1e-6 for s in self.speed)
-        if done:
-            self.sup.at_rest()
-        return self._result(HOLD, v, version, t, dt, v.why, tracking_next=False)
+        return self._result(self.sup.mode, v, version, t, dt, v.why, tracking_next=False)
 
     # ----- helpers ------------------------------------------------------
     def _ik(self, pose: Pose, keep: bool = False) -> Legs | None:
@@ -414,31 +379,15 @@ class Controller:
         return theta
 
     def _arm_ramp(self, t: float, theta_t: Legs, commit: bool) -> Legs:
-        """The target during the arm ramp: a smoothstep in leg space from where the ramp
-        started (returns ``theta_t`` itself once it is over). ``commit`` ends the ramp."""
+        """The target during the arm ramp (``theta_t`` itself once it is over, and then
+        with ``commit`` the ramp ends)."""
         if self._arm_from is None:
             return theta_t
         t0, th0 = self._arm_from
         if self._arm_duration == 0.0:
             dist = max(abs(a - b) for a, b in zip(theta_t, th0, strict=True))
             self._arm_duration = max(0.5, 1.5 * dist / self.config.ramp_speed)
-        w = (t - t0) / self._arm_duration
-        if w >= 1.0:
-            if commit:
-                self._arm_from = None
-            return theta_t
-        s = smoothstep(w)
-        return (th0[0] + s * (theta_t[0] - th0[0]), th0[1] + s * (theta_t[1] - th0[1]),
-                th0[2] + s * (theta_t[2] - th0[2]))
-
-    def _alphas(self, pose: Pose, neighbours: Mapping[str, Neighbour]) -> dict[str, float]:
-        out = {}
-        e, h = self.geometry.plate_edge, self.geometry.plate_height
-        mine = corners(pose, e, h)
-        for d, nb in neighbours.items():
-            link = self.links.get(d)
-            if link is None:
-                continue
-            theirs = corners(nb.pose, e, h, link.offset)
-            out[d] = alpha_facing(mine, theirs, self._plans[d])
+        out = tracking.ramp(t - t0, self._arm_duration, th0, theta_t)
+        if out is theta_t and commit:
+            self._arm_from = None
         return out

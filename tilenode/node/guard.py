@@ -4,8 +4,8 @@ Each tick the controller plans a step of the leg angles from the last command
 ``theta_c`` to a nominal next command ``theta_nom`` (within the speed and acceleration
 bounds, see :mod:`~tilenode.node.tracking`). :meth:`AlphaGuard.filter` keeps the largest
 fraction s ∈ [0, 1] of that step whose pose keeps α within the limit on every link, against
-every pose the neighbour may be at this tick: the next pose it shared, the pose it commands
-now (the two ends of the step it may take) and its measured pose.
+every pose the neighbour may be at this tick: the next pose it shared and the pose it
+commands now (the two ends of the step it may take), and its measured pose.
 
 Three tiers, each tried only when the one before cannot be met:
 
@@ -13,8 +13,9 @@ Three tiers, each tried only when the one before cannot be met:
    h = L + tol − α, or the braking distance at the rate h shrinks, if larger) a step is
    taken only as far as the tile can still stop before h = 0 decelerating its legs at
    ``brake_accel``, so it slows down smoothly as it nears the limit instead of arriving at
-   speed; s is found by bisection in [s_lo, 1], where s_lo is the smallest fraction the
-   acceleration bound allows.
+   speed; s is found in [s_lo, 1] (bisection sped up by regula falsi: α is nearly linear
+   along one tick's step), where s_lo is the smallest fraction the acceleration bound
+   allows.
 2. *Brake*: if even s_lo breaks the barrier but keeps h ≥ 0, brake as hard as the
    acceleration bound allows (s = s_lo).
 3. *Stop*: if s_lo would put α over the limit, α wins over the acceleration bound: the
@@ -22,8 +23,8 @@ Three tiers, each tried only when the one before cannot be met:
    If not even the last command is safe any more (a neighbour moved towards it), the tile
    takes the least bad of holding it, braking and the whole step.
 
-Bisection only returns fractions it has evaluated and found safe, so a non-monotone α along
-the step can cost some of the step but never safety.
+The search only returns fractions it has evaluated and found safe, so a non-monotone α
+along the step can cost some of the step but never safety.
 """
 
 from __future__ import annotations
@@ -39,12 +40,11 @@ from tilenode.node.neighbours import Neighbour
 
 Legs = tuple[float, float, float]
 
-#: bisection steps: the fraction is found to 2⁻⁹ of the step
+#: most evaluations spent finding the edge of a step (regula falsi, see :func:`_edge`)
 BISECT_STEPS = 9
-_SAME = 1e-12  # poses closer than this (rad, mm) are one point
 
 
-@dataclass
+@dataclass(slots=True)
 class Verdict:
     """The guard's choice for one tick.
 
@@ -70,13 +70,12 @@ def _extrapolate(a: Pose, b: Pose, k: float) -> Pose:
     return (math.atan2(y, x), math.hypot(x, y), a[2] + k * (b[2] - a[2]))
 
 
-def _distinct(poses: list[Pose]) -> list[Pose]:
-    out: list[Pose] = []
-    for p in poses:
-        if not any(abs(p[0] - q[0]) < _SAME and abs(p[1] - q[1]) < _SAME and
-                   abs(p[2] - q[2]) < _SAME for q in out):
-            out.append(p)
-    return out
+def _apart(a: Pose, b: Pose, lever: float) -> float:
+    """A bound (mm) on how far any plate corner moves between poses a and b: the change
+    of r plus ``lever`` mm per rad of tilt vector (φ cos δ, φ sin δ)."""
+    fa, fb = a[1], b[1]
+    tilt2 = fa * fa + fb * fb - 2.0 * fa * fb * math.cos(a[0] - b[0])
+    return abs(a[2] - b[2]) + lever * math.sqrt(tilt2 if tilt2 > 0.0 else 0.0)
 
 
 class AlphaGuard:
@@ -90,7 +89,7 @@ class AlphaGuard:
 
     def __init__(self, links: Mapping[str, LinkSpec], geometry: TileGeometry,
                  forward: Callable[[Legs], Pose], tolerance: float = 0.0,
-                 brake_accel: float = 20.0, zone: float = 3.0) -> None:
+                 brake_accel: float = 20.0, zone: float = 1.0) -> None:
         self.links = links
         self.geometry = geometry
         self.forward = forward
@@ -100,58 +99,83 @@ class AlphaGuard:
         self._limit = {d: ln.material + tolerance for d, ln in links.items()}
         self._plans = {d: facing_plan(ln.offset) for d, ln in links.items()}
         self._dirs: list[str] = []
-        self._theirs: list[tuple[object, list[list[Vec]]]] = []
+        # per link: plan, corners of the next pose, the other poses and their corners (filled
+        # when needed), how far those are from the next pose (mm), the base offset
+        self._theirs: list[list] = []
         self._lims: list[float] = []
-        self._cache: dict[tuple[str, Pose], list[Vec]] = {}
+        self._cache: dict[str, tuple[Pose, list[Vec]]] = {}  # each neighbour's last next
+        # mm a plate corner moves per rad of tilt vector, at most: the centre (r/2 ≤ a) and
+        # the corner's lever (half-diagonal, plate height)
+        self._lever = geometry.half_leg + geometry.plate_edge / math.sqrt(2.0) + abs(
+            geometry.plate_height)
 
     # ----- per tick -----------------------------------------------------
     def begin(self, neighbours: Mapping[str, Neighbour], t: float | None = None,
               dt: float = 0.0) -> None:
-        """Take this tick's neighbour poses at array time ``t`` (s) (corners computed once,
-        reused across ticks for a pose that did not change — a neighbour's command is the
-        next pose it shared a tick before). A neighbour whose last message is older than
-        this tick (lost or late messages) is also checked where it would be had it gone on
-        stepping as it did."""
+        """Take this tick's neighbour poses at array time ``t`` (s).
+
+        Checked per neighbour: its shared next pose, the pose it commands (the two ends of
+        the step it may take this tick; a tile that just stopped commanding still shares
+        its last command while its legs settle, between it and its measured pose) and its
+        measured pose; and, when an active neighbour's last message is older than this
+        tick (lost or late), where it would be had it gone on stepping as it did. Corners
+        are reused when a neighbour took the step it planned."""
         g = self.geometry
         e, h = g.plate_edge, g.plate_height
-        old, cache = self._cache, {}
-        self._dirs, self._theirs, self._lims = [], [], []
+        last, seen = self._cache, {}
+        dirs, theirs, lims = [], [], []
+        links, plans, limit, lever = self.links, self._plans, self._limit, self._lever
         for d, nb in neighbours.items():
-            link = self.links.get(d)
+            link = links.get(d)
             if link is None:
                 continue
-            pts = [nb.next_pose, nb.pose] if nb.cmd is None else [nb.next_pose, nb.cmd,
-                                                                   nb.pose]
-            if nb.cmd is not None and nb.t is not None and t is not None and dt > 0.0 and \
-                    t - nb.t > 0.5 * dt:
-                pts.append(_extrapolate(nb.cmd, nb.next_pose, (t - nb.t) / dt + 1.0))
-            cs = []
-            for p in _distinct(pts):
-                key = (d, p)
-                c = old.get(key)
-                if c is None:
-                    c = corners(p, e, h, link.offset)
-                cache[key] = c
-                cs.append(c)
-            self._dirs.append(d)
-            self._theirs.append((self._plans[d], cs))
-            self._lims.append(self._limit[d])
-        self._cache = cache
+            nxt, cmd, meas = nb.next_pose, nb.cmd, nb.pose
+            c_next = corners(nxt, e, h, link.offset)
+            seen[d] = (nxt, c_next)
+            others: list[Pose] = []
+            known: list[list[Vec] | None] = []
+            if cmd is not None and cmd != nxt:
+                prev = last.get(d)
+                others.append(cmd)
+                known.append(prev[1] if prev is not None and prev[0] == cmd else None)
+            if meas != nxt and meas != cmd:
+                others.append(meas)
+                known.append(None)
+            if cmd is not None and nb.mode == "active" and nb.t is not None and \
+                    t is not None and dt > 0.0 and t - nb.t > 0.5 * dt:
+                others.append(_extrapolate(cmd, nxt, (t - nb.t) / dt + 1.0))
+                known.append(None)
+            spread = max((_apart(nxt, p, lever) for p in others), default=0.0)
+            dirs.append(d)
+            theirs.append([plans[d], c_next, others, known, spread, link.offset])
+            lims.append(limit[d])
+        self._cache, self._dirs, self._theirs, self._lims = seen, dirs, theirs, lims
 
     @property
     def active(self) -> bool:
         """True when some linked neighbour is known this tick."""
         return bool(self._dirs)
 
-    def worst(self, pose: Pose) -> list[float]:
-        """Worst α (mm) per link of this tick against every pose of that neighbour."""
+    def worst(self, pose: Pose, exact: bool = False) -> list[float]:
+        """Worst α (mm) per link of this tick against every pose of that neighbour.
+
+        A link far from its limit (by ``zone`` mm even if α against the neighbour's next
+        pose grew by how far its other poses are from that one) gets that bound instead
+        (α is 1-Lipschitz in the corners), unless ``exact``."""
         g = self.geometry
-        mine = corners(pose, g.plate_edge, g.plate_height)
+        e, h = g.plate_edge, g.plate_height
+        mine = corners(pose, e, h)
         out = []
-        for plan, cs in self._theirs:
-            a = alpha_facing(mine, cs[0], plan)  # type: ignore[arg-type]
-            for c in cs[1:]:
-                b = alpha_facing(mine, c, plan)  # type: ignore[arg-type]
+        for link, lim in zip(self._theirs, self._lims, strict=True):
+            plan, c_next, others, known, spread = link[0], link[1], link[2], link[3], link[4]
+            a = alpha_facing(mine, c_next, plan)
+            if not others or (not exact and lim - a - spread >= self.zone):
+                out.append(a + spread)
+                continue
+            for i, c in enumerate(known):
+                if c is None:
+                    c = known[i] = corners(others[i], e, h, link[5])
+                b = alpha_facing(mine, c, plan)
                 if b > a:
                     a = b
             out.append(a)
@@ -159,8 +183,11 @@ class AlphaGuard:
 
     def headroom(self, worst: list[float]) -> float:
         """min over links of L + tolerance − α (mm); +inf without neighbours."""
-        return min((lim - a for a, lim in zip(worst, self._lims, strict=True)),
-                   default=math.inf)
+        h = math.inf
+        for a, lim in zip(worst, self._lims, strict=True):
+            if lim - a < h:
+                h = lim - a
+        return h
 
     def alphas(self, worst: list[float]) -> dict[str, float]:
         return dict(zip(self._dirs, worst, strict=True))
@@ -170,14 +197,26 @@ class AlphaGuard:
         return ",".join(d for d, a, lim in zip(self._dirs, worst, self._lims, strict=True)
                         if lim - a < below) or ",".join(self._dirs)
 
+    def measured(self, pose: Pose, neighbours: Mapping[str, Neighbour]) -> dict[str, float]:
+        """α (mm) per link between ``pose`` and each neighbour's measured pose (what a tile
+        that does not command reports)."""
+        g = self.geometry
+        e, h = g.plate_edge, g.plate_height
+        mine = corners(pose, e, h)
+        return {d: alpha_facing(mine, corners(nb.pose, e, h, self.links[d].offset),
+                                self._plans[d])  # type: ignore[arg-type]
+                for d, nb in neighbours.items() if d in self.links}
+
     # ----- the filter ---------------------------------------------------
     def filter(self, theta_c: Legs, pose_c: Pose, theta_nom: Legs, pose_nom: Pose | None,
-               floor_of_step: Callable[[], float], dt: float) -> Verdict:
+               floor_of_step: Callable[[], float], dt: float,
+               speed: Legs = (0.0, 0.0, 0.0)) -> Verdict:
         """The largest safe fraction of the step ``theta_c`` → ``theta_nom`` (rad).
 
         ``pose_nom`` is forward(theta_nom) when the caller has it (None: computed);
         ``floor_of_step()`` gives the smallest fraction the acceleration bound allows (asked
-        only when the whole step is not taken); ``dt`` (s) is the tick.
+        only when the whole step is not taken); ``dt`` (s) is the tick and ``speed`` the
+        legs' commanded speed before the step (rad/s).
         """
         if pose_nom is None:
             pose_nom = self.forward(theta_nom)
@@ -186,49 +225,61 @@ class AlphaGuard:
             return Verdict(theta_nom, pose_nom)
         w_nom = self.worst(pose_nom)
         h_nom = self.headroom(w_nom)
+        last, self._last_h = self._last_h, h_nom
+        if h_nom >= self.zone and h_nom >= last:
+            return Verdict(theta_nom, pose_nom, 1.0, self.alphas(w_nom))
         step = (theta_nom[0] - theta_c[0], theta_nom[1] - theta_c[1],
                 theta_nom[2] - theta_c[2])
         reach = max(abs(step[0]), abs(step[1]), abs(step[2]))  # rad this tick
         # the zone grows with the braking distance at the rate the headroom shrank since
         # the last tick: α·rate × stopping time / 2, with some to spare
-        rate = max(0.0, self._last_h - h_nom) if self._last_h < math.inf else 0.0  # mm a tick
-        self._last_h = h_nom
+        rate = last - h_nom if h_nom < last < math.inf else 0.0  # mm a tick
         zone = max(self.zone, rate + rate * reach / (self.brake_accel * dt * dt))
         if h_nom >= zone:
             return Verdict(theta_nom, pose_nom, 1.0, self.alphas(w_nom))
-        w_cur = self.worst(pose_c)
+        w_nom = self.worst(pose_nom, exact=True)
+        h_nom = self.headroom(w_nom)
+        w_cur = self.worst(pose_c, exact=True)
         h_cur = self.headroom(w_cur)
-        if h_nom >= 0.0 and h_nom >= h_cur:  # the step does not approach the limit
+        # how fast the step approaches the limit: this step or, if worse, the next one at
+        # the same acceleration (a step along the limit that curves into it, or speeds up
+        # into it, is an approach as well)
+        ahead = (theta_c[0] + 3.0 * step[0] - speed[0] * dt,
+                 theta_c[1] + 3.0 * step[1] - speed[1] * dt,
+                 theta_c[2] + 3.0 * step[2] - speed[2] * dt)
+        approach = max(h_cur - h_nom,
+                       h_nom - self.headroom(self.worst(self.forward(ahead), exact=True)))
+        if h_nom >= 0.0 and approach <= 0.0:  # the step does not approach the limit
             return Verdict(theta_nom, pose_nom, 1.0, self.alphas(w_nom))
         # the barrier: after the step the tile must still be able to stop before the limit
-        # braking at brake_accel: α changes by (h_cur − h_nom) mm per `reach` rad of legs
-        decel = (h_cur - h_nom) / reach * self.brake_accel if reach > 0.0 else math.inf
+        # braking at brake_accel: α changes by `approach` mm per `reach` rad of legs
+        decel = approach / reach * self.brake_accel if reach > 0.0 else math.inf
 
-        def fits(h: float) -> bool:
-            return h >= 0.0 and h_cur - h <= dt * _stop_speed(h, decel, dt)
+        def room(s: float, h: float) -> float:  # ≥ 0: s of the step leaves time to stop
+            return min(h, dt * _stop_speed(max(h, 0.0), decel, dt) - s * approach)
 
-        if fits(h_nom):
+        if room(1.0, h_nom) >= 0.0:
             return Verdict(theta_nom, pose_nom, 1.0, self.alphas(w_nom))
         s_lo = floor_of_step()
 
         def at(s: float) -> tuple[Legs, Pose, list[float], float]:
             th = (theta_c[0] + s * step[0], theta_c[1] + s * step[1], theta_c[2] + s * step[2])
             p = self.forward(th)
-            w = self.worst(p)
+            w = self.worst(p, exact=True)
             return th, p, w, self.headroom(w)
 
         links = self.limiting(w_nom, zone)
         lo = at(s_lo) if s_lo > 0.0 else (theta_c, pose_c, w_cur, h_cur)
-        if fits(lo[3]):  # 1. the barrier within the acceleration bound
-            th, p, w, s = self._bisect(at, s_lo, lo, 1.0, fits)
+        if room(s_lo, lo[3]) >= 0.0:  # 1. the barrier within the acceleration bound
+            th, p, w, s = _edge(at, room, s_lo, lo, 1.0, room(1.0, h_nom))
             return Verdict(th, p, s, self.alphas(w), f"alpha near L on {links}: slowed")
         if lo[3] >= 0.0:  # 2. brake as hard as allowed
             return Verdict(lo[0], lo[1], s_lo, self.alphas(lo[2]),
                            f"alpha near L on {links}: braking")
         links = self.limiting(lo[2], 0.0)
         if h_cur >= 0.0:  # 3. α wins over the acceleration bound
-            th, p, w, s = self._bisect(at, 0.0, (theta_c, pose_c, w_cur, h_cur), s_lo,
-                                       lambda h: h >= 0.0)
+            th, p, w, s = _edge(at, _itself, 0.0, (theta_c, pose_c, w_cur, h_cur), s_lo,
+                                lo[3])
             what = "stopped at once" if s == 0.0 else "braked harder than max_accel"
             return Verdict(th, p, s, self.alphas(w), f"alpha at L on {links}: {what}",
                            s < s_lo)
@@ -238,23 +289,46 @@ class AlphaGuard:
                    (h_nom, 1.0, theta_nom, pose_nom, w_nom)]
         _, s, th, p, w = max(options, key=lambda o: o[0])
         return Verdict(th, p, s, self.alphas(w),
-                       f"alpha over L on {links}: no safe pose, "
-                       + ("holding the last command" if s == 0.0 else "moving to the least bad"),
-                       s < s_lo)
+                       f"alpha over L on {links}: no pose clear of the neighbour's step, "
+                       + ("holding" if s == 0.0 else "taking the least bad"), s < s_lo)
 
-    def _bisect(self, at: Callable[[float], tuple[Legs, Pose, list[float], float]],
-                lo: float, lo_eval: tuple[Legs, Pose, list[float], float], hi: float,
-                fits: Callable[[float], bool]) -> tuple[Legs, Pose, list[float], float]:
-        """Largest evaluated s in [lo, hi) whose headroom fits (``lo`` does)."""
-        best = lo_eval
-        for _ in range(BISECT_STEPS):
-            mid = 0.5 * (lo + hi)
-            ev = at(mid)
-            if fits(ev[3]):
-                lo, best = mid, ev
-            else:
-                hi = mid
-        return best[0], best[1], best[2], lo
+
+Evaluation = tuple[Legs, Pose, list[float], float]  # legs, pose, worst α per link, headroom
+
+
+def _itself(s: float, h: float) -> float:
+    return h
+
+
+def _edge(at: Callable[[float], Evaluation], room: Callable[[float, float], float], lo: float,
+          lo_eval: Evaluation, hi: float, room_hi: float) -> tuple[Legs, Pose, list[float],
+                                                                   float]:
+    """The largest evaluated s in [lo, hi) with room(s, headroom) ≥ 0, given that ``lo``
+    (evaluated: ``lo_eval``) has room and ``hi`` has not (``room_hi`` < 0).
+
+    Regula falsi with the Illinois correction: α is nearly linear along one tick's step,
+    so a few evaluations find the edge to ~2⁻¹⁰ of the step; at most BISECT_STEPS, each
+    kept inside the bracket. Only fractions found to have room are returned."""
+    best, f_lo, f_hi, side = lo_eval, room(lo, lo_eval[3]), room_hi, 0
+    for _ in range(BISECT_STEPS):
+        width = hi - lo
+        guess = width * f_lo / (f_lo - f_hi) if f_lo > f_hi else 0.5 * width
+        if guess < width * 2.0 ** -10 and side:
+            break  # the edge is within 2⁻¹⁰ of the step above lo
+        s = lo + min(max(guess, width / 64.0), width * 63.0 / 64.0)
+        ev = at(s)
+        f = room(s, ev[3])
+        if f >= 0.0:
+            lo, f_lo, best = s, f, ev
+            if side > 0:
+                f_hi *= 0.5
+            side = 1
+        else:
+            hi, f_hi = s, f
+            if side < 0:
+                f_lo *= 0.5
+            side = -1
+    return best[0], best[1], best[2], lo
 
 
 def _stop_speed(h: float, decel: float, dt: float) -> float:

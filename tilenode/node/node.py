@@ -45,6 +45,9 @@ FROM_NEIGHBOURS = ("hold", "disarm")
 SYNC_PERIOD = 0.5
 #: golden-ratio steps spread tiles' tick phases over the period by id
 _GOLDEN = 0.6180339887498949
+#: s a tile that stopped commanding still shares its last command (its legs settle between
+#: the measured pose and it, and the neighbours check both)
+SETTLE = 0.15
 
 
 @dataclass(frozen=True)
@@ -128,6 +131,7 @@ class TileNode:
         self._legs = LegState((math.nan,) * 3, (0.0,) * 3, False, ())
         self._arm_pending: tuple[str | int | None, float] | None = None  # (id, until local s)
         self.arm_answer: ArmAnswer | None = None
+        self._last_cmd: tuple[Pose | None, float] | None = None  # (pose, local s)
         self._index = list(idx)
         self._material = {d: spec.material for d, spec in self.links.items()}
         rate = config.state_rate
@@ -212,8 +216,12 @@ class TileNode:
         live = {d: nb for d, nb in self.neighbours.items() if d in self.links}
         res = c.tick(t, dt_eff, floats3(legs.theta), live, meas)
         self.stats["ticks"] += 1
-        self._share(t + dt, res.next_pose, meas, res.cmd if res.theta is not None else None,
-                    puts)
+        if res.theta is not None:
+            self._last_cmd = (res.cmd, now)
+        elif self._last_cmd is not None and now - self._last_cmd[1] > SETTLE:
+            self._last_cmd = None
+        self._share(t + dt, res.next_pose, meas, None if self._last_cmd is None else
+                    self._last_cmd[0], puts)
         if self._state_due(now - lateness):
             puts.append((self.state_key, self._state(now, t, legs, res, meas)))
         return TickOutput(res.theta, res.theta is None, puts, queries)

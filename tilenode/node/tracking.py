@@ -12,12 +12,15 @@ then take only part of that step.
 * :func:`brake` decelerates every leg to a stop at the acceleration bound;
 * :func:`to_rest` is the ramp to rest: trapezoidal at its own speed and acceleration, from
   whatever speed the legs have (motion it does not allow is braked at the bound);
-* :func:`accel_floor` is the smallest fraction of a step the acceleration bound allows.
+* :func:`accel_floor` is the smallest fraction of a step the acceleration bound allows,
+  :func:`fraction` how much of one step another covers, :func:`ramp` the arm ramp.
 """
 
 from __future__ import annotations
 
 import math
+
+from tilenode.core.ramps import smoothstep
 
 Legs = tuple[float, float, float]
 
@@ -29,6 +32,19 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return lo if x < lo else hi if x > hi else x
 
 
+def _lands(d: float, dtarget: float, v: float, w_prev: float, dt: float, step: float,
+           dv: float, dc: float) -> bool:
+    """Whether a leg may step ``d`` onto its target (which moved ``dtarget``, at ``w_prev``
+    rad/s the tick before) at speed ``v``: within the bounds, changing the speed relative
+    to the target by at most dc, and landing with at most dc of it left (what the next tick
+    then takes away)."""
+    if not -step <= d <= step:
+        return False
+    vd, w = d / dt, dtarget / dt
+    acc = vd - v
+    return -dv <= acc <= dv and -dc <= acc - w + w_prev <= dc and -dc <= vd - w <= dc
+
+
 def follow(theta: Legs, speed: Legs, target: Legs, target_prev: Legs | None,
            target_speed: Legs | None, dt: float, v_max: float, a_max: float,
            ) -> tuple[Legs, bool]:
@@ -36,25 +52,18 @@ def follow(theta: Legs, speed: Legs, target: Legs, target_prev: Legs | None,
 
     ``target_prev`` is the last tick's target and ``target_speed`` the target's velocity
     then (None after arming: the target is taken as still). The target's own acceleration
-    passes through up to ``a_max``; closing a lag speeds up relative to the target by at
-    most ``CATCH_UP``·``a_max`` a tick (slows down by up to twice that), also when it
-    lands on the target.
+    passes through up to ``a_max``; closing a lag changes the speed relative to the target
+    by at most ``CATCH_UP``·``a_max`` a tick (slowing down towards it by up to twice that),
+    also when it lands on the target.
     """
     dv, step, dc = a_max * dt, v_max * dt, CATCH_UP * a_max * dt
     tp = target_prev if target_prev is not None else theta
     ws = target_speed if target_speed is not None else (0.0, 0.0, 0.0)
-    exact = True
-    for i in range(3):
-        d = target[i] - theta[i]
-        w = (target[i] - tp[i]) / dt  # the target's own speed
-        acc = d / dt - speed[i]
-        # within the bounds, changing the speed relative to the target by at most dc, and
-        # landing with at most dc of it left (what the next tick then takes away)
-        if not (-step <= d <= step and -dv <= acc <= dv and -dc <= acc - w + ws[i] <= dc
-                and -dc <= d / dt - w <= dc):
-            exact = False
-            break
-    if exact:
+    if _lands(target[0] - theta[0], target[0] - tp[0], speed[0], ws[0], dt, step, dv, dc) \
+            and _lands(target[1] - theta[1], target[1] - tp[1], speed[1], ws[1], dt, step,
+                       dv, dc) \
+            and _lands(target[2] - theta[2], target[2] - tp[2], speed[2], ws[2], dt, step,
+                       dv, dc):
         return target, True
     q = CATCH_UP * a_max * dt
     change = []
@@ -65,9 +74,11 @@ def follow(theta: Legs, speed: Legs, target: Legs, target_prev: Legs | None,
         # changing that speed by at most q a tick
         u = math.copysign(min(abs(e) / dt, stop_speed(abs(e), CATCH_UP * a_max, dt)), e)
         rel = v - ws[i]
-        # speeding up relative to the target by q a tick, slowing down by up to 2q (the
-        # last tick of a landing may need more than one decrement)
-        u = _clip(u, rel - (2.0 * q if rel > 0.0 else q), rel + (2.0 * q if rel < 0.0 else q))
+        # the speed relative to the target changes by q a tick; by up to 2q when slowing
+        # down towards the target (the last tick of a landing may need more)
+        landing = rel * e > 0.0
+        u = _clip(u, rel - (2.0 * q if landing and rel > 0.0 else q),
+                  rel + (2.0 * q if landing and rel < 0.0 else q))
         change.append(w + u - v)
     # one factor for every leg's change of speed: the legs stay in step with each other
     # (the pose keeps the pattern's shape) when one of them reaches the bound
@@ -141,3 +152,25 @@ def accel_floor(theta: Legs, speed: Legs, theta_nom: Legs, dt: float, a_max: flo
         elif abs(v) > dv:
             return 1.0  # this leg stops either way: no smaller step keeps within the bound
     return min(lo, 1.0)
+
+
+def fraction(theta_c: Legs, theta_new: Legs, goal: Legs) -> float:
+    """How much of the step theta_c → goal the step theta_c → theta_new covers, in [0, 1]
+    (the projection onto it)."""
+    g = [b - a for a, b in zip(theta_c, goal, strict=True)]
+    n = g[0] * g[0] + g[1] * g[1] + g[2] * g[2]
+    if n < 1e-24:
+        return 1.0
+    d = sum((b - a) * x for a, b, x in zip(theta_c, theta_new, g, strict=True))
+    return min(1.0, max(0.0, d / n))
+
+
+def ramp(elapsed: float, duration: float, start: Legs, target: Legs) -> Legs:
+    """A smoothstep in leg space from ``start`` to ``target`` over ``duration`` s, at
+    ``elapsed`` s (``target`` itself once it is over): zero speed where it starts."""
+    w = elapsed / duration
+    if w >= 1.0:
+        return target
+    s = smoothstep(w)
+    return (start[0] + s * (target[0] - start[0]), start[1] + s * (target[1] - start[1]),
+            start[2] + s * (target[2] - start[2]))

@@ -294,7 +294,10 @@ class TileState(Message, frozen=True, kw_only=True):
     speed: Annotated[Legs, _d("measured leg speeds (rad/s)")]
     theta_cmd: Annotated[Legs | None, _d("commanded leg angles (rad); null when not "
                                          "commanding")] = None
-    alpha: Annotated[dict[str, float], _d("link extension α per direction (mm)")]
+    alpha: Annotated[dict[str, float], _d("link extension α per direction (mm), the worst "
+                                          "against the neighbour's shared poses (far below "
+                                          "L: a bound, within how far those poses are "
+                                          "apart)")]
     margin: Annotated[float | None, _d("min(L − α) over the links (mm); null without links")]
     reason: Annotated[str, _d("why the tile is in its mode, and why it deviates from its "
                               "pattern or ramp (e.g. which link's α limits it)")]
