@@ -290,7 +290,7 @@ def test_approaching_the_limit_at_speed_brakes_in_time_within_max_accel() -> Non
     c = Controller(LINK)
     pattern = SinePattern(f_s=2.0, f_h=2.0, phi_max=0.0, h_max=15.0, r0=70.0)
     c.offer_pattern(Versioned(1, 0.0, pattern))
-    theta, ok = inverse1(pattern.pose1(0.0, 0.0))
+    theta, ok = inverse(pattern.pose(0.0, 0.0))
     assert ok and theta is not None
     c.tick(0.0, DT, theta, {"E": nb})
     c.arm(0.0, theta)
@@ -300,7 +300,7 @@ def test_approaching_the_limit_at_speed_brakes_in_time_within_max_accel() -> Non
         res = c.tick(t, DT, c.theta_cmd, {"E": nb})
         assert not c.over_accel, (t, res.reason)
         cmds.append(np.array(res.theta))
-        alphas.append(alpha1(res.cmd, nb.pose, (240.0, 0.0)))
+        alphas.append(alpha(res.cmd, nb.pose, (240.0, 0.0)))
     v = np.diff(np.array(cmds), axis=0) / DT
     assert np.abs(v).max() > 1.5  # at speed
     assert L - 0.2 < max(alphas) <= L + 1e-9

@@ -159,3 +159,32 @@ def test_a_key_every_agent_subscribes_to_is_one_network_subscription() -> None:
     for t in ts[1:]:
         t.close()
     assert net.receivers(K.clock) == set()  # the last one gone: unsubscribed
+
+
+def test_agents_of_a_process_share_clock_sync_queries() -> None:
+    """Agents on the process's clock asking within SHARED_QUERY_INTERVAL s share one query
+    to the coordinator, and each gets its replies; an agent on a skewed clock asks alone."""
+    from tilenode.runtime.group import SHARED_QUERY_INTERVAL
+
+    clock = _Clock()
+    net = MemoryHub(clock)
+    asked: list[bytes | None] = []
+    coordinator = net.transport("coordinator")
+    coordinator.serve(K.clock_sync, lambda p: (asked.append(p), b"reply%d" % len(asked))[1])
+    skewed = net.transport(4)
+    skewed.clock = lambda: clock.now + 5.0  # an agent with clock faults injected
+    ts = group_transports([net.transport(1), net.transport(2), net.transport(3), skewed],
+                          [1, 2, 3, 4], [(0, 0), (1, 0), (2, 0), (3, 0)],
+                          network=net.transport("process"))
+    boxes = [Inbox() for _ in ts]
+    for t, b in zip(ts[:3], boxes, strict=False):
+        t.query(K.clock_sync, b.push, b"t1")
+        clock.now += 0.01
+    assert asked == [b"t1"]  # one network query for three agents
+    assert [[m.payload for m in b.drain()] for b in boxes[:3]] == [[b"reply1"]] * 3
+    clock.now += SHARED_QUERY_INTERVAL
+    ts[1].query(K.clock_sync, boxes[1].push, b"t2")
+    assert len(asked) == 2 and [m.payload for m in boxes[1].drain()] == [b"reply2"]
+    # a skewed agent's receive stamps are not the process's: it is never shared
+    ts[3].query(K.clock_sync, boxes[3].push, b"t3")
+    assert asked[-1] == b"t3" and len(asked) == 3

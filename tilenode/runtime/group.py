@@ -9,7 +9,12 @@ patterns, commands, states, queries, links to tiles in other processes) goes thr
 process's network transport (Zenoh). Subscriptions with a sink that several agents make on
 the same key (the clock, patterns, arm requests) share one network subscription, whose
 samples are handed to each agent's sink: one delivery into Python per sample and process,
-not one per agent.
+not one per agent. Clock-sync queries (``<prefix>/clock/sync``) of agents that share the
+process's clock are shared too: an agent that asks within :data:`SHARED_QUERY_INTERVAL` s
+of the last network query joins it (or, if it was answered already, gets its replies), so a
+process asks the coordinator a few times a second, not twice a second per agent. A sync
+reply states a fact about two clocks (sent, coordinator time, received on this host's
+monotonic clock), true for every agent on that clock.
 
 The semantics are those of the network transport for what a tile relies on:
 
@@ -28,6 +33,7 @@ Zenoh's matching status). With nobody listening they never leave the process.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -35,6 +41,10 @@ from tilenode.core.arrayspec import Index
 from tilenode.runtime.memory import MemoryHub, MemoryTransport
 from tilenode.runtime.transport import Handle, Message, Publisher, Sink, Subscription, Transport
 from tilenode.wire.keys import DIRECTIONS, Keys
+
+
+#: s within which agents of one process share a clock-sync query (a tile asks every 0.5 s)
+SHARED_QUERY_INTERVAL = 0.2
 
 
 class LocalRoutes:
@@ -95,6 +105,9 @@ class _Fanout:
         # key expression → [subscription, ((sink, clock), ...)]: the tuple is replaced, never
         # changed, so a delivery on the network's thread never sees it half-way
         self._subs: dict[str, list[Any]] = {}
+        # key → [sent (network clock s), sinks, replies] of the last shared query
+        self._queries: dict[str, list[Any]] = {}
+        self._lock = threading.Lock()
 
     def add(self, key_expr: str, sink: Sink, clock: Callable[[], float]) -> Handle:
         entry = self._subs.get(key_expr)
@@ -120,6 +133,33 @@ class _Fanout:
             entry[0].undeclare()
 
 
+    def ask(self, key: str, sink: Sink, payload: bytes | None, timeout: float) -> None:
+        """A query shared by the agents that ask within SHARED_QUERY_INTERVAL s."""
+        now = self.network.clock()
+        with self._lock:
+            q = self._queries.get(key)
+            if q is not None and now - q[0] < SHARED_QUERY_INTERVAL:
+                if not q[2]:
+                    q[1].append(sink)  # in flight: its replies go to this agent as well
+                    return
+                replies = list(q[2])
+            else:
+                q = self._queries[key] = [now, [sink], []]
+                replies = None
+        if replies is not None:  # answered already: the same exchange
+            for m in replies:
+                sink(m)
+            return
+
+        def deliver(msg: Message, q: list[Any] = q) -> None:
+            with self._lock:
+                q[2].append(msg)
+                sinks = tuple(q[1])
+            for s in sinks:
+                s(msg)
+        self.network.query(key, deliver, payload, timeout=timeout)
+
+
 class _FanoutHandle(Subscription):
     def __init__(self, fanout: _Fanout, key_expr: str, item: tuple[Sink, Any]) -> None:
         self._fanout, self._key, self._item = fanout, key_expr, item
@@ -143,10 +183,14 @@ class GroupTransport(Transport):
     both (``remote``'s opener still owns its session)."""
 
     def __init__(self, remote: Transport, local: MemoryTransport, routes: LocalRoutes,
-                 fanout: _Fanout | None = None) -> None:
+                 fanout: _Fanout | None = None, shared_queries: frozenset[str] = frozenset(),
+                 ) -> None:
         self.remote, self.local, self.routes = remote, local, routes
         self.clock = remote.clock
         self._fanout = fanout
+        # shared only on the network's own clock: a reply's receive stamp must be ours
+        self._shared_queries = shared_queries if fanout is not None and \
+            remote.clock is fanout.network.clock else frozenset()
         self._shared: list[Handle] = []
 
     def publisher(self, key: str, *, reliable: bool = False, express: bool = False,
@@ -183,6 +227,9 @@ class GroupTransport(Transport):
 
     def query(self, key: str, sink: Sink, payload: bytes | None = None, *,
               timeout: float = 1.0) -> None:
+        if key in self._shared_queries:
+            self._fanout.ask(key, sink, payload, timeout)  # type: ignore[union-attr]
+            return
         self.remote.query(key, sink, payload, timeout=timeout)
 
     def serve(self, key: str, handler: Callable[[bytes | None], bytes | None]) -> Handle:
@@ -208,10 +255,12 @@ def group_transports(remotes: list[Transport], ids: list[object], indices: list[
                      network: Transport | None = None) -> list[Transport]:
     """The transports of one process's agents (tile ``ids[n]`` at ``indices[n]`` on
     ``remotes[n]``): links among them in memory on ``hub`` (a new immediate hub by default),
-    the rest on their remote transport; sink subscriptions shared on ``network`` (the
-    process's own transport on the same session; without it, each agent subscribes)."""
+    the rest on their remote transport; sink subscriptions and clock-sync queries shared on
+    ``network`` (the process's own transport on the same session; without it, each agent
+    subscribes and asks)."""
     hub = hub or MemoryHub()
     routes = LocalRoutes(indices, prefix)
     fanout = None if network is None else _Fanout(network)
-    return [GroupTransport(r, hub.transport(tid), routes, fanout)
+    shared = frozenset({Keys(prefix).clock_sync})
+    return [GroupTransport(r, hub.transport(tid), routes, fanout, shared)
             for r, tid in zip(remotes, ids, strict=True)]
