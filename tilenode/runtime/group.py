@@ -42,7 +42,6 @@ from tilenode.runtime.memory import MemoryHub, MemoryTransport
 from tilenode.runtime.transport import Handle, Message, Publisher, Sink, Subscription, Transport
 from tilenode.wire.keys import DIRECTIONS, Keys
 
-
 #: s within which agents of one process share a clock-sync query (a tile asks every 0.5 s)
 SHARED_QUERY_INTERVAL = 0.2
 
