@@ -33,13 +33,16 @@ _ops = st.lists(st.tuples(st.sampled_from(["target", "hold", "step"]),
 
 
 @settings(max_examples=150, deadline=None)
-@given(theta0=st.floats(-0.5, 2.0), ops=_ops)
-def test_pd_fast_path_equals_the_general_cascade_to_the_bit(theta0: float, ops: list) -> None:
+@given(theta0=st.floats(-0.5, 2.0), ops=_ops, linear=st.booleans())
+def test_pd_fast_path_equals_the_general_cascade_to_the_bit(
+        theta0: float, ops: list, linear: bool) -> None:
     """With zero integral gains (the defaults) the model takes a shortcut; its legs must
     move exactly as the full PI cascade moves them (setpoints, holds, watchdog stops,
-    mechanical limits, odd step lengths)."""
+    mechanical limits, odd step lengths): to the bit substep by substep, and within
+    1e-12 rad, rad/s when clamp-free runs jump as A^n e."""
     fast, full = MotorModel(np.full(3, theta0)), MotorModel(np.full(3, theta0))
     full.fast_path = False
+    fast.linear_path = linear
     for op, x, dt in ops:
         for m in (fast, full):
             if op == "target":
@@ -48,5 +51,9 @@ def test_pd_fast_path_equals_the_general_cascade_to_the_bit(theta0: float, ops: 
                 m.hold()
             else:
                 m.step(dt)
-        assert fast.theta.tolist() == full.theta.tolist()
-        assert fast.speed.tolist() == full.speed.tolist()
+        if linear:
+            assert np.max(np.abs(fast.theta - full.theta)) <= 1e-12
+            assert np.max(np.abs(fast.speed - full.speed)) <= 1e-12
+        else:
+            assert fast.theta.tolist() == full.theta.tolist()
+            assert fast.speed.tolist() == full.speed.tolist()

@@ -9,13 +9,19 @@ produces an acceleration clamped to ``max_accel``; the leg integrates it and
 stops at the mechanical limits. A hold command targets zero velocity, and
 the :attr:`watchdog` (s) ramps the legs to a stop when no setpoint arrives.
 
+With zero integral gains (the defaults) one unsaturated substep of one leg is linear in
+e = (theta - target, speed): e' = A e. A call that cannot reach any clamp (proved with a
+bound on the whole free trajectory, see :class:`LinearPD`) jumps n substeps at once as
+A^n e; anything near a clamp, and every hold or watchdog stop, runs substep by substep.
+
 Not modelled: backlash, encoder quantisation, load torque, motor saturation
 beyond the acceleration clamp.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -44,6 +50,96 @@ class MotorConfig:
     watchdog: float = 0.1
 
 
+#: relative and absolute slack (of a limit) kept free for rounding: the substep loop and
+#: A^n differ by far less, so a proved-free trajectory is free in the loop too
+_REL_SLACK, _ABS_SLACK = 1e-9, 1e-11
+_MAX_CACHED_POWER = 4096
+
+
+@dataclass(frozen=True)
+class LinearPD:
+    """The unsaturated PD substep of length ``h`` (s) as e' = A e, e = (theta - target,
+    speed) in (rad, rad/s), with the bounds that prove a whole free run clamp-free.
+
+    In the substep's update order v_set = kp (tg - th), acc = kv (v_set - sp),
+    sp += acc h, th += sp h, so A = [[1 - h^2 kv kp, h (1 - h kv)], [-h kv kp, 1 - h kv]].
+    Each clamped quantity is a functional c e_k of the free trajectory e_k = A^k e_0, and
+    |c A^k e_0| <= S_c ||W e_0|| with S_c = sup_k ||c A^k W^-1||; W is a metric in which A
+    contracts (its rotation form for complex eigenvalues, a Lyapunov metric otherwise),
+    and S_c is found by iterating A^k until the contraction bounds the tail below it.
+    """
+
+    a: tuple[float, float, float, float]
+    w: tuple[float, float, float, float]
+    #: ||W e||^2 (rad^2 in W units) up to which neither speed nor acceleration clamps
+    r2_const: float
+    #: sup_k ||[1, 0] A^k W^-1||: the theta excursion per unit ||W e||
+    s_theta: float
+    powers: dict[int, tuple[float, float, float, float]] = field(
+        default_factory=dict, compare=False, hash=False)
+
+    def power(self, n: int) -> tuple[float, float, float, float]:
+        """A^n as (a00, a01, a10, a11)."""
+        p = self.powers.get(n)
+        if p is None:
+            a = np.array(self.a).reshape(2, 2)
+            p = tuple(np.linalg.matrix_power(a, n).ravel().tolist())
+            if len(self.powers) < _MAX_CACHED_POWER:
+                self.powers[n] = p
+        return p
+
+
+def _metric(a: Array) -> Array | None:
+    """W with ||W A W^-1||_2 < 1, or None when A does not contract (unstable gains)."""
+    lam, vec = np.linalg.eig(a)
+    if not np.all(np.isfinite(lam)) or np.max(np.abs(lam)) >= 1.0 - 1e-12:
+        return None
+    if lam[0].imag != 0.0:
+        v = vec[:, 0]
+        return np.linalg.inv(np.column_stack([v.real, v.imag]))
+    # real eigenvalues: X from A^T X A - X = -I, then ||A x||_X^2 = ||x||_X^2 - ||x||^2
+    x = np.linalg.solve(np.kron(a.T, a.T) - np.eye(4), -np.eye(2).ravel()).reshape(2, 2)
+    return np.linalg.cholesky(0.5 * (x + x.T)).T
+
+
+def _sup(c: Array, a: Array, w_inv: Array, q: float) -> float:
+    """sup over k >= 0 of ||c A^k W^-1||_2 (q = ||W A W^-1||_2 < 1 bounds the tail)."""
+    m, head, best = w_inv, float(np.linalg.norm(c @ w_inv)), 0.0
+    tail = head
+    for _ in range(1_000_000):
+        best = max(best, float(np.linalg.norm(c @ m)))
+        tail *= q
+        if tail <= best:
+            return best
+        m = a @ m
+    raise RuntimeError("motor model: free-trajectory bound did not converge")
+
+
+@lru_cache(maxsize=64)
+def linear_pd(cfg: MotorConfig) -> LinearPD | None:
+    """:class:`LinearPD` for ``cfg`` at its substep, or None when the gains do not
+    contract (then every step runs substep by substep)."""
+    h, kp, kv = cfg.substep, cfg.pos_kp, cfg.vel_kp
+    a = np.array([[1.0 - h * h * kv * kp, h * (1.0 - h * kv)], [-h * kv * kp, 1.0 - h * kv]])
+    w = _metric(a)
+    if w is None:
+        return None
+    w_inv = np.linalg.inv(w)
+    q = float(np.linalg.norm(w @ a @ w_inv, 2))
+    if not q < 1.0:
+        return None
+
+    def room(limit: float, c: tuple[float, float]) -> float:
+        free = limit * (1.0 - _REL_SLACK) - _ABS_SLACK
+        return free / _sup(np.array(c), a, w_inv, q) if free > 0 else 0.0
+
+    r = min(room(cfg.max_speed, (-kp, 0.0)),          # v_set before substep k
+            room(cfg.max_accel, (-kv * kp, -kv)),     # acc of substep k
+            room(cfg.max_speed, (0.0, 1.0)))          # speed (after substep k - 1)
+    return LinearPD(tuple(a.ravel().tolist()), tuple(w.ravel().tolist()), r * r,
+                    _sup(np.array([1.0, 0.0]), a, w_inv, q))
+
+
 class MotorModel:
     """Three legs; state ``theta`` (rad) and ``speed`` (rad/s)."""
 
@@ -67,6 +163,16 @@ class MotorModel:
         #: zero integral gains take a PD shortcut, equal to the full cascade to the bit
         #: (a test compares the two with this off)
         self.fast_path = True
+        #: a PD step with no stop in it jumps clamp-free legs as A^n e (within rounding of
+        #: the substep loop); off: every substep runs, to the bit as the full cascade
+        self.linear_path = True
+        #: leg steps resolved by an A^n jump, and plain substeps run on the linear path
+        self.linear_jumps = 0
+        self.loop_substeps = 0
+        self._linear = linear_pd(self.config) if self._is_pd() else None
+
+    def _is_pd(self) -> bool:
+        return self.config.pos_ki == 0.0 and self.config.vel_ki == 0.0
 
     def set_target(self, theta: ArrayLike) -> None:
         """New leg-angle setpoint (rad), clamped to the leg limits; resets the watchdog."""
@@ -87,6 +193,34 @@ class MotorModel:
 
     def step(self, dt: float) -> None:
         """Advance the model by ``dt`` seconds in inner-loop substeps."""
+        if self.linear_path and self.fast_path and not self.holding and \
+                self._linear is not None and self._step_free(dt):
+            return
+        self._step_loop(dt)
+
+    def _step_free(self, dt: float) -> bool:
+        """:meth:`step` when no stop falls into ``dt``; False (and nothing done) if one
+        does. The substep lengths and the watchdog clock add up exactly as in the loop."""
+        sub = self.config.substep
+        remaining, since, n, part = dt, self._since_setpoint, 0, 0.0
+        while remaining > 1e-12:
+            if remaining >= sub:
+                remaining -= sub
+                since += sub
+                n += 1
+            else:
+                since += remaining
+                part = remaining
+                break
+        if since > self.config.watchdog:
+            return False
+        if n or part:
+            self._since_setpoint, self._stopping = since, False
+            self._step_linear(n, part)
+        return True
+
+    def _step_loop(self, dt: float) -> None:
+        """:meth:`step` substep by substep over a precomputed schedule."""
         # plain floats, one leg at a time over a precomputed substep schedule: for three
         # legs numpy's per-call cost is most of the time, and so is re-deciding per leg
         cfg = self.config
@@ -101,7 +235,7 @@ class MotorModel:
             schedule.append((h, stop, stop and not stopping))
             stopping = stop
         self._since_setpoint, self._stopping = since, stopping
-        if cfg.pos_ki == 0.0 and cfg.vel_ki == 0.0 and self.fast_path:
+        if self._is_pd() and self.fast_path:
             self._step_pd(schedule)
         else:
             self._step_pi(schedule)
@@ -174,4 +308,62 @@ class MotorModel:
                     th, sp = hi, 0.0
             th_out.append(th)
             sp_out.append(sp)
+        self.theta, self.speed = np.array(th_out), np.array(sp_out)
+
+    #: on the linear path a leg that is not yet clamp-free retries the bound after this
+    #: many plain substeps (the check costs about one substep)
+    RECHECK = 4
+
+    def _step_linear(self, n: int, part: float) -> None:
+        """PD legs over ``n`` full substeps and a ``part`` (s) one, no stop: each leg jumps
+        as A^n e as soon as :class:`LinearPD` proves its free run clamp-free, else runs
+        plain substeps; the partial substep is always a plain one."""
+        cfg, g, lin = self.config, self.geometry, self._linear
+        assert lin is not None
+        vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
+        pkp, vkp, sub, recheck = cfg.pos_kp, cfg.vel_kp, cfg.substep, self.RECHECK
+        w00, w01, w10, w11 = lin.w
+        r2c, s_th = lin.r2_const, lin.s_theta
+        th_out, sp_out = [], []
+        jumps = loops = 0
+        for th, sp, tg in zip(self.theta.tolist(), self.speed.tolist(), self.target.tolist(),
+                              strict=True):
+            if sp == 0.0 and th == tg:  # at rest on its target: every term below is zero
+                th_out.append(th)
+                sp_out.append(sp)
+                continue
+            room = min(tg - lo, hi - tg) * (1.0 - _REL_SLACK) - _ABS_SLACK
+            r2 = min(r2c, (room / s_th) ** 2) if room > 0.0 else -1.0
+            k, h, rest = 0, sub, part
+            while k < n or rest:
+                if k < n:
+                    u = th - tg
+                    z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
+                    if z0 * z0 + z1 * z1 <= r2:
+                        p00, p01, p10, p11 = lin.power(n - k)
+                        th, sp = tg + (p00 * u + p01 * sp), p10 * u + p11 * sp
+                        jumps += 1
+                        k = n
+                        continue
+                    todo = min(recheck, n - k)
+                    k += todo
+                else:
+                    todo, h, rest = 1, rest, 0.0
+                loops += todo
+                for _ in range(todo):
+                    v_set = pkp * (tg - th)
+                    v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
+                    acc = vkp * (v_set - sp)
+                    acc = amax if acc > amax else -amax if acc < -amax else acc
+                    sp += acc * h
+                    sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
+                    th += sp * h
+                    if th < lo:
+                        th, sp = lo, 0.0
+                    elif th > hi:
+                        th, sp = hi, 0.0
+            th_out.append(th)
+            sp_out.append(sp)
+        self.linear_jumps += jumps
+        self.loop_substeps += loops
         self.theta, self.speed = np.array(th_out), np.array(sp_out)
