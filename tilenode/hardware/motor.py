@@ -75,6 +75,10 @@ class LinearPD:
     r2_const: float
     #: sup_k ||[1, 0] A^k W^-1||: the theta excursion per unit ||W e||
     s_theta: float
+    #: (c0, c1, limit): e is speed- and acceleration-clamp-free for all k exactly when
+    #: |c0 u + c1 s| <= limit for each (the non-redundant rows of the maximal admissible
+    #: set, a polygon); the second, exact check where the ellipse above is too small
+    facets: tuple[tuple[float, float, float], ...] = ()
     powers: dict[int, tuple[float, float, float, float]] = field(
         default_factory=dict, compare=False, hash=False)
 
@@ -129,15 +133,59 @@ def linear_pd(cfg: MotorConfig) -> LinearPD | None:
     if not q < 1.0:
         return None
 
-    def room(limit: float, c: tuple[float, float]) -> float:
-        free = limit * (1.0 - _REL_SLACK) - _ABS_SLACK
-        return free / _sup(np.array(c), a, w_inv, q) if free > 0 else 0.0
+    def free(limit: float) -> float:
+        return max(limit * (1.0 - _REL_SLACK) - _ABS_SLACK, 0.0)
 
-    r = min(room(cfg.max_speed, (-kp, 0.0)),          # v_set before substep k
-            room(cfg.max_accel, (-kv * kp, -kv)),     # acc of substep k
-            room(cfg.max_speed, (0.0, 1.0)))          # speed (after substep k - 1)
+    rows = [(np.array([-kp, 0.0]), free(cfg.max_speed)),         # v_set before substep k
+            (np.array([-kv * kp, -kv]), free(cfg.max_accel)),    # acc of substep k
+            (np.array([0.0, 1.0]), free(cfg.max_speed))]         # speed (after k - 1)
+    r = min(lim / _sup(c, a, w_inv, q) for c, lim in rows)
     return LinearPD(tuple(a.ravel().tolist()), tuple(w.ravel().tolist()), r * r,
-                    _sup(np.array([1.0, 0.0]), a, w_inv, q))
+                    _sup(np.array([1.0, 0.0]), a, w_inv, q), _admissible(rows, a, w, q))
+
+
+def _clip(poly: list[Array], c: Array, lim: float) -> list[Array]:
+    """The convex polygon ``poly`` cut to c v <= lim."""
+    out = []
+    for i, p in enumerate(poly):
+        nxt = poly[(i + 1) % len(poly)]
+        fp, fn = float(c @ p) - lim, float(c @ nxt) - lim
+        if fp <= 0.0:
+            out.append(p)
+        if fp * fn < 0.0:
+            out.append(p + (nxt - p) * (fp / (fp - fn)))
+    return out
+
+
+def _admissible(rows: list[tuple[Array, float]], a: Array, w: Array,
+                q: float) -> tuple[tuple[float, float, float], ...]:
+    """Facets of {e : |c A^k e| <= limit for every row and k >= 0} (Gilbert and Tan's
+    maximal output admissible set): rows for k = 0..K cut a polygon until the contraction
+    bounds every later row inside it; () if that takes too long."""
+    w_inv = np.linalg.inv(w)
+    u_max, s_max = rows[0][1] / abs(rows[0][0][0]), rows[2][1]
+    poly = [np.array(v) for v in ((u_max, s_max), (-u_max, s_max), (-u_max, -s_max),
+                                  (u_max, -s_max))]
+    cuts: list[tuple[Array, float]] = []
+    m = np.eye(2)
+    for k in range(20_000):
+        for c, lim in rows:
+            ck = c @ m
+            poly = _clip(_clip(poly, ck, lim), -ck, lim)
+            cuts.append((ck, lim))
+        if len(poly) < 3:
+            return ()
+        m = a @ m
+        if k % 16 == 15:
+            reach = max(float(np.linalg.norm(w @ v)) for v in poly)
+            tail = q ** (k + 1) * reach
+            if all(tail * float(np.linalg.norm(c @ w_inv)) <= lim for c, lim in rows):
+                break
+    else:
+        return ()
+    tight = [(float(ck[0]), float(ck[1]), lim) for ck, lim in cuts
+             if max(abs(float(ck @ v)) for v in poly) >= lim * (1.0 - 1e-9)]
+    return tuple(dict.fromkeys(tight))
 
 
 class MotorModel:
@@ -216,6 +264,8 @@ class MotorModel:
             return False
         if n or part:
             self._since_setpoint, self._stopping = since, False
+            if part > sub * (1.0 - 1e-12):  # a full substep short by rounding (< 1e-15 s)
+                n, part = n + 1, 0.0
             self._step_linear(n, part)
         return True
 
@@ -312,7 +362,7 @@ class MotorModel:
 
     #: on the linear path a leg that is not yet clamp-free retries the bound after this
     #: many plain substeps (the check costs about one substep)
-    RECHECK = 4
+    RECHECK = 8
 
     def _step_linear(self, n: int, part: float) -> None:
         """PD legs over ``n`` full substeps and a ``part`` (s) one, no stop: each leg jumps
@@ -323,7 +373,7 @@ class MotorModel:
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
         pkp, vkp, sub, recheck = cfg.pos_kp, cfg.vel_kp, cfg.substep, self.RECHECK
         w00, w01, w10, w11 = lin.w
-        r2c, s_th = lin.r2_const, lin.s_theta
+        r2c, s_th, facets, powers = lin.r2_const, lin.s_theta, lin.facets, lin.powers
         th_out, sp_out = [], []
         jumps = loops = 0
         for th, sp, tg in zip(self.theta.tolist(), self.speed.tolist(), self.target.tolist(),
@@ -332,15 +382,18 @@ class MotorModel:
                 th_out.append(th)
                 sp_out.append(sp)
                 continue
-            room = min(tg - lo, hi - tg) * (1.0 - _REL_SLACK) - _ABS_SLACK
-            r2 = min(r2c, (room / s_th) ** 2) if room > 0.0 else -1.0
+            room = (tg - lo if tg - lo < hi - tg else hi - tg) * (1.0 - _REL_SLACK) - _ABS_SLACK
+            r2th = (room / s_th) ** 2 if room > 0.0 else -1.0
+            r2 = r2c if r2c < r2th else r2th
             k, h, rest = 0, sub, part
             while k < n or rest:
                 if k < n:
                     u = th - tg
                     z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
-                    if z0 * z0 + z1 * z1 <= r2:
-                        p00, p01, p10, p11 = lin.power(n - k)
+                    z2 = z0 * z0 + z1 * z1
+                    if z2 <= r2 or (facets and z2 <= r2th and all(
+                            -lim <= c0 * u + c1 * sp <= lim for c0, c1, lim in facets)):
+                        p00, p01, p10, p11 = powers.get(n - k) or lin.power(n - k)
                         th, sp = tg + (p00 * u + p01 * sp), p10 * u + p11 * sp
                         jumps += 1
                         k = n
