@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tilenode.hardware.motor import MotorConfig, MotorModel, linear_pd
+from tilenode.hardware.motor import MotorConfig, MotorModel
+from tilenode.hardware.motor_linear import linear_pd
 
 #: the defaults (underdamped), an overdamped pair (real eigenvalues: Lyapunov metric),
 #: a slow-substep one and a tight-limit one
