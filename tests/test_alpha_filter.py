@@ -448,3 +448,25 @@ def test_alpha_stays_within_l_of_a_neighbour_whose_device_faults_at_the_limit(
     bus.backends[2].inject("unplugged")
     bus.run(60, chk)
     assert bus.nodes[2].controller.mode == "fault" and chk.worst["alpha_cmd_excess"] > -0.2
+
+
+def test_a_neighbour_heard_long_ago_is_extrapolated_only_a_few_ticks() -> None:
+    """After a stall of this tile's own process (1.2 s at 50 Hz) every neighbour's last
+    message is old; the guard checks where a late neighbour would be had it stepped on, but
+    only a few ticks ahead: imagined 60 ticks ahead it would be far from any pose the plate
+    can reach in that time, and the tile would report (and fight) an α no plate has."""
+    from tilenode.core.geometry import DEFAULT_GEOMETRY
+    from tilenode.node.guard import AlphaGuard
+
+    dt = 0.02
+    guard = AlphaGuard({"E": LinkSpec("E", (1, 0), (240.0, 0.0), 100.0)}, DEFAULT_GEOMETRY,
+                       forward)
+    cmd, nxt = (0.0, 0.05, 70.0), (0.0, 0.053, 70.4)  # one tick of a swing
+    nb = Neighbour(next_pose=nxt, pose=cmd, mode="active", heard=0.0, cmd=cmd, t=10.0)
+    mine = (0.0, 0.0, 70.0)
+    guard.begin({"E": nb}, t=10.0 + 1.2, dt=dt)
+    worst = guard.worst(mine, exact=True)[0]
+    assert worst < alpha(mine, nxt, (240.0, 0.0)) + 5.0  # mm: a few ticks of its motion
+    guard.begin({"E": nb}, t=10.0, dt=dt)  # on time (its next pose is for now): as shared
+    assert guard.worst(mine, exact=True)[0] == pytest.approx(
+        max(alpha(mine, nxt, (240.0, 0.0)), alpha(mine, cmd, (240.0, 0.0))), abs=1e-9)

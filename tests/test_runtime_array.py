@@ -79,9 +79,10 @@ def test_put_f_s_applies_on_every_tile_at_apply_at_in_phase(array) -> None:
                if e >= 1e-6]
         # a tick the host stalled leaves the legs behind; the filter then catches up within
         # the speed and acceleration bounds (and says so) instead of jumping: only such
-        # ticks, and few of them, may differ from the formula
+        # ticks, and few of them, may differ from the formula (one stall of 0.1–0.3 s takes a
+        # few states at 20 Hz to catch up within max_accel)
         assert all(r.startswith("catching up") for _, r, _ in bad), (tid, bad[:3])
-        assert len(bad) <= 0.05 * len(settled), (tid, len(bad), len(settled), bad[:3])
+        assert len(bad) <= max(3, 0.05 * len(settled)), (tid, len(bad), len(settled), bad[:3])
         margins = [s["margin"] for s in states if s["margin"] is not None]
         assert min(margins) >= -1e-6, (tid, min(margins))
 

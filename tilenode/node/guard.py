@@ -40,6 +40,10 @@ from tilenode.node.neighbours import Neighbour
 
 Legs = tuple[float, float, float]
 
+#: ticks a late neighbour is extrapolated at most: one silent for longer is about to be
+#: lost, or this tile's own process stalled (its neighbours in the process with it), and
+#: neither says where it went; imagined far ahead it would be a pose nowhere near the plate
+EXTRAPOLATE_TICKS = 5
 #: most evaluations spent finding the edge of a step (regula falsi, see :func:`_edge`)
 BISECT_STEPS = 9
 
@@ -118,7 +122,8 @@ class AlphaGuard:
         the step it may take this tick; a tile that just stopped commanding still shares
         its last command while its legs settle, between it and its measured pose) and its
         measured pose; and, when an active neighbour's last message is older than this
-        tick (lost or late), where it would be had it gone on stepping as it did. Corners
+        tick (lost or late), where it would be had it gone on stepping as it did (at most
+        EXTRAPOLATE_TICKS ahead). Corners
         are reused when a neighbour took the step it planned."""
         g = self.geometry
         e, h = g.plate_edge, g.plate_height
@@ -143,7 +148,8 @@ class AlphaGuard:
                 known.append(None)
             if cmd is not None and nb.mode == "active" and nb.t is not None and \
                     t is not None and dt > 0.0 and t - nb.t > 0.5 * dt:
-                others.append(_extrapolate(cmd, nxt, (t - nb.t) / dt + 1.0))
+                ahead = min((t - nb.t) / dt, EXTRAPOLATE_TICKS)
+                others.append(_extrapolate(cmd, nxt, ahead + 1.0))
                 known.append(None)
             spread = max((_apart(nxt, p, lever) for p in others), default=0.0)
             dirs.append(d)
