@@ -168,3 +168,39 @@ def test_gains_that_do_not_contract_keep_the_loop() -> None:
     m.set_target([0.6] * 3)
     m.step(0.02)
     assert m.linear_jumps == 0 and np.all(np.isfinite(m.theta))
+
+
+@pytest.mark.timeout(60)
+@settings(max_examples=150, deadline=None)
+@given(cfg=st.sampled_from(CONFIGS), theta0=_legs, speed0=_speeds,
+       dts=st.lists(st.floats(0.0, 0.2), min_size=1, max_size=12),
+       watchdog=st.booleans())
+def test_a_stop_in_closed_form_lands_where_the_substep_loop_lands(
+        cfg: MotorConfig, theta0: list[float], speed0: list[float], dts: list[float],
+        watchdog: bool) -> None:
+    """Holding (or stopped by the watchdog) from any speed, near the limits or not."""
+    fast, loop = _pair(cfg, theta0, speed0)
+    for m in (fast, loop):
+        if watchdog:
+            m.set_target(theta0)
+            m._since_setpoint = cfg.watchdog + 0.01
+        else:
+            m.hold()
+    for dt in dts:
+        fast.step(dt)
+        loop.step(dt)
+        assert np.abs(fast.theta - loop.theta).max() <= 1e-9
+        assert np.abs(fast.speed - loop.speed).max() <= 1e-9
+        assert fast._since_setpoint == loop._since_setpoint
+
+
+def test_a_hold_from_tracking_speed_takes_the_closed_form() -> None:
+    """Holding mid-range legs at a tracking speed: every 20 ms call after the clamp is
+    one closed-form step per leg (the counter fails the test if the path is never taken)."""
+    m = MotorModel([0.6, 0.7, 0.8])
+    m.speed = np.array([0.5, -0.4, 0.3])  # rad/s: under max_accel / vel_kp = 0.75
+    m.hold()
+    for _ in range(50):
+        m.step(0.02)
+    assert m.stop_jumps == 150 and m.loop_substeps == 0
+    assert np.abs(m.speed).max() < 1e-30  # 8 % less a substep: at rest in 1 s

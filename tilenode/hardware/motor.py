@@ -79,6 +79,8 @@ class MotorModel:
         #: leg steps resolved by an A^n jump, and plain substeps run on the linear path
         self.linear_jumps = 0
         self.loop_substeps = 0
+        #: leg steps of a stop resolved in closed form
+        self.stop_jumps = 0
         self._linear = linear_pd(self.config) if self._is_pd() else None
 
     def _is_pd(self) -> bool:
@@ -103,10 +105,65 @@ class MotorModel:
 
     def step(self, dt: float) -> None:
         """Advance the model by ``dt`` seconds in inner-loop substeps."""
-        if self.linear_path and self.fast_path and not self.holding and \
-                self._linear is not None and self._step_free(dt):
-            return
+        if self.linear_path and self.fast_path and self._linear is not None:
+            if self.holding or self._since_setpoint > self.config.watchdog:
+                self._step_stopped(dt)  # the whole call is a stop
+                return
+            if self._step_free(dt):
+                return
         self._step_loop(dt)
+
+    def _step_stopped(self, dt: float) -> None:
+        """:meth:`step` of PD legs that stop throughout ``dt``: an unclamped stop substep
+        is sp' = r·sp with r = 1 − vel_kp·h, so n of them sum in closed form (the speed
+        only shrinks: once below the clamps it stays below them); a leg at a clamp or whose
+        angle would pass a limit runs substep by substep."""
+        cfg, g = self.config, self.geometry
+        sub, vkp = cfg.substep, cfg.vel_kp
+        vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
+        remaining, since, n, part = dt, self._since_setpoint, 0, 0.0
+        while remaining > 1e-12:
+            if remaining >= sub:
+                remaining -= sub
+                since += sub
+                n += 1
+            else:
+                since += remaining
+                part = remaining
+                break
+        self._since_setpoint, self._stopping = since, True
+        if part > sub * (1.0 - 1e-12):  # a full substep short by rounding (< 1e-15 s)
+            n, part = n + 1, 0.0
+        r = 1.0 - vkp * sub
+        rn = r ** n
+        gain = sub * r * (1.0 - rn) / (1.0 - r) if 0.0 < r < 1.0 else 0.0
+        th_out, sp_out = [], []
+        for th, sp in zip(self.theta.tolist(), self.speed.tolist(), strict=True):
+            if sp == 0.0 and lo <= th <= hi:
+                th_out.append(th)
+                sp_out.append(sp)
+                continue
+            todo = n
+            if n and gain and vkp * abs(sp) <= amax and abs(sp) <= vmax:
+                th_n = th + gain * sp
+                if lo <= th_n <= hi:  # monotone in between: the speed keeps its sign
+                    th, sp, todo = th_n, sp * rn, 0
+                    self.stop_jumps += 1
+            steps = [sub] * todo + ([part] if part else [])
+            self.loop_substeps += len(steps)
+            for h in steps:
+                acc = -vkp * sp
+                acc = amax if acc > amax else -amax if acc < -amax else acc
+                sp += acc * h
+                sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
+                th += sp * h
+                if th < lo:
+                    th, sp = lo, 0.0
+                elif th > hi:
+                    th, sp = hi, 0.0
+            th_out.append(th)
+            sp_out.append(sp)
+        self.theta, self.speed = np.array(th_out), np.array(sp_out)
 
     def _step_free(self, dt: float) -> bool:
         """:meth:`step` when no stop falls into ``dt``; False (and nothing done) if one
