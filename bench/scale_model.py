@@ -17,6 +17,7 @@ import collections
 from dataclasses import dataclass
 
 from tilenode.core.arrayspec import grid_tiles, parse_grid
+from tilenode.runtime.group import SHARED_QUERY_INTERVAL
 from tilenode.wire.keys import DIRECTIONS
 
 
@@ -24,7 +25,7 @@ from tilenode.wire.keys import DIRECTIONS
 class Costs:
     """Measured costs (this 2-core VM, load 5-10; docs/scale.md)."""
 
-    tile_us: float = 400.0  # CPU per tile-tick in a group process, its Zenoh threads included
+    tile_us: float = 375.0  # CPU per tile-tick in a group process, its Zenoh threads included
     route_us: float = 75.0  # router CPU per message routed (in and out once)
     query_us: float = 400.0  # coordinator CPU per clock-sync query answered
     state_b: float = 602.0  # bytes on the wire per state (516 B payload)
@@ -60,13 +61,16 @@ def model(grid: str, hosts: str, rate: float, state_rate: float, costs: Costs,
     states = min(state_rate, rate) if state_rate > 0 else rate
     hosts_out = []
     c_routes = 0.0  # routings at the coordinator host's router
-    c_rx = c_tx = 0.0
+    c_rx = c_tx = c_queries = 0.0
     for h in range(n_hosts):
         n = per_host[h]
         out_links = sum(v for (a, _), v in cross.items() if a == h) * rate
         in_links = sum(v for (_, b), v in cross.items() if b == h) * rate
         st = n * states
-        q = n * sync_hz
+        # the agents of a group process share clock-sync queries: at most one a
+        # SHARED_QUERY_INTERVAL per process
+        q = min(n * sync_hz, procs_per_host / SHARED_QUERY_INTERVAL)
+        c_queries += q
         routes = st + out_links + in_links + 2 * q + clock_hz * procs_per_host
         tx = st * costs.state_b + out_links * costs.link_b + q * costs.query_b
         rx = in_links * costs.link_b + q * costs.query_b + clock_hz * costs.clock_b
@@ -81,7 +85,8 @@ def model(grid: str, hosts: str, rate: float, state_rate: float, costs: Costs,
     return {"hosts": hosts_out, "tiles": n_tiles, "cross_link_msgs": sum(cross.values()) * rate,
             "coordinator_router_msgs": c_routes,
             "coordinator_router_cpu": c_routes * costs.route_us * 1e-6,
-            "coordinator_cpu": n_tiles * sync_hz * costs.query_us * 1e-6,
+            "coordinator_queries": c_queries,
+            "coordinator_cpu": c_queries * costs.query_us * 1e-6,
             "coordinator_rx_Bps": c_rx, "coordinator_tx_Bps": c_tx}
 
 
@@ -93,12 +98,15 @@ def main() -> None:
     ap.add_argument("--state-rate", type=float, default=20.0)
     ap.add_argument("--mesh", action="store_true",
                     help="tile-host routers also connect to their neighbours' routers")
+    ap.add_argument("--procs-per-host", type=int, default=2,
+                    help="tile processes (groups) per host")
     ap.add_argument("--tile-us", type=float, default=Costs.tile_us)
     ap.add_argument("--route-us", type=float, default=Costs.route_us)
     ap.add_argument("--query-us", type=float, default=Costs.query_us)
     args = ap.parse_args()
     costs = Costs(tile_us=args.tile_us, route_us=args.route_us, query_us=args.query_us)
-    m = model(args.grid, args.hosts, args.rate, args.state_rate, costs, args.mesh)
+    m = model(args.grid, args.hosts, args.rate, args.state_rate, costs, args.mesh,
+              procs_per_host=args.procs_per_host)
     print(f"{m['tiles']} tiles, grid {args.grid}, hosts {args.hosts}, {args.rate:g} Hz, states "
           f"{args.state_rate:g} Hz, {'mesh' if args.mesh else 'star'} of routers; "
           f"{m['cross_link_msgs']:.0f} link messages/s cross hosts; costs {costs}")
@@ -108,7 +116,8 @@ def main() -> None:
         print(f"{h['host']:>4} {h['tiles']:>5} {h['tile_cpu']:>8.2f}c {h['router_msgs']:>12.0f} "
               f"{h['router_cpu']:>9.2f}c {h['tx_Bps'] / 1e3:>8.1f} {h['rx_Bps'] / 1e3:>8.1f}")
     print(f"coordinator host: router {m['coordinator_router_msgs']:.0f} msg/s = "
-          f"{m['coordinator_router_cpu']:.2f} cores; coordinator (clock-sync answers) "
+          f"{m['coordinator_router_cpu']:.2f} cores; coordinator ("
+          f"{m['coordinator_queries']:.0f} clock-sync answers/s) "
           f"{m['coordinator_cpu']:.2f} of its one thread; rx "
           f"{m['coordinator_rx_Bps'] / 1e6:.2f} MB/s, tx {m['coordinator_tx_Bps'] / 1e6:.2f} MB/s "
           "(c = cores)")
