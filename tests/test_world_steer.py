@@ -147,3 +147,47 @@ def test_a_new_goal_redirects_and_no_goal_levels() -> None:
     s.set_goal(ObjectGoal(stop=True), 4.0)
     plan = upd(s, pose(200, 0), 5.0)
     assert plan.status.mode == "idle" and plan.update == LEVEL
+
+
+def moving(x: float, y: float, vx: float, t: float = 10.0) -> ObjectPose:
+    p = pose(x, y, t)
+    return ObjectPose(name=p.name, t=t, pos=p.pos, quat=p.quat, vel=[vx, 0.0, 0.0], over=p.over)
+
+
+def test_a_static_pit_lowers_the_goal_tile_and_raises_its_neighbours() -> None:
+    from sim.world.steer_roll import pit_update
+
+    pat = merge(None, pit_update(0.0, 2.0, -0.12, 25.0))
+    assert pat.period() == 1.0 and pat.max_rates() == (0.0, 0.0)  # every tile holds a pose
+    for t in (0.0, 7.3):
+        phi2, r2 = pat.formula(t, 2.0)
+        phi1, r1 = pat.formula(t, 1.0)
+        assert r2 == pytest.approx(45.0) and r1 == pytest.approx(95.0)  # mm
+        assert pat.formula(t, 3.0)[1] == pytest.approx(95.0)
+        assert phi2 == pytest.approx(-0.12) and phi1 == pytest.approx(-0.12)  # up along +x
+
+
+def test_a_cylinder_in_the_last_gap_is_caught_in_the_goal_tiles_pit_then_crept_in() -> None:
+    s = steering(ROLL)
+    s.set_goal(ObjectGoal(tile=[2, 0]), 0.0)
+    # in the gap before the goal tile, rolling fast: caught at once (no re-plan wait)
+    s.last_change = 0.9
+    plan = upd(s, moving(360.0, 0.0, 300.0), 1.0)
+    u = plan.update
+    assert plan.status.mode == "centring" and "catching" in plan.status.reason
+    pat = merge(None, u)
+    assert pat.formula(0.0, 2.0) == pytest.approx((-0.12, 45.0))  # tilted up the way it came
+    # resting in the corner at the goal plate's near edge: kept caught until calm (2 s)
+    assert upd(s, moving(404.0, 0.0, 2.0), 2.0).update is None
+    plan = upd(s, moving(404.0, 0.0, 2.0), 4.5)
+    assert "catching" not in plan.status.reason
+    phi, r = merge(None, plan.update).formula(0.0, 2.0)
+    assert phi == pytest.approx(0.015) and r == pytest.approx(45.0)  # creeps on, still a pit
+    # creeping faster than 20 mm/s: the pit goes level (rolling resistance stops it)
+    plan = upd(s, moving(430.0, 0.0, 30.0), 4.6)
+    assert merge(None, plan.update).formula(0.0, 2.0) == pytest.approx((0.0, 45.0))
+    # held in the level pit once within 25 mm and slow for half a second
+    upd(s, moving(470.0, 0.0, 5.0), 6.0)
+    plan = upd(s, moving(470.0, 0.0, 5.0), 6.6)
+    assert plan.status.mode == "holding"
+    assert s.sent == ("pit", 0.0, 2.0, "stop", 0.0)

@@ -30,6 +30,17 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from sim.world.steer_roll import (
+    CATCH,
+    CREEP,
+    STOP,
+    axis_errors,
+    creep_tilt,
+    phase_index,
+    pit_intent,
+    pit_update,
+    roll_delta,
+)
 from tilenode.core.patterns import PRESETS, TWO_PI, StatesPattern
 from tilenode.wire.objects import ObjectGoal, ObjectPose, SteerStatus
 
@@ -75,6 +86,11 @@ class SteerConfig:
     stuck_time: float = 45.0
     stuck_progress: float = 30.0
     replan: float = 1.0  # s between two pattern changes
+    pit_depth: float = 25.0  # mm: a rolling object's goal tile lowered, its neighbours raised
+    catch_tilt: float = 0.12  # rad: the pit's tiles tilted up against the way it arrives
+    catch_range: float = 165.0  # mm from the goal along the way it rolls: the last gap on
+    catch_speed: float = 60.0  # mm/s: faster than this on the goal tile, catch it again
+    calm_time: float = 2.0  # s slower than settle_speed before a caught object is crept on
     tile_timeout: float = 1.0  # s without a state from a tile: it is down
 
     def centre(self, index: tuple[int, int] | list[int]) -> tuple[float, float]:
@@ -130,6 +146,8 @@ class Steering:
     best_at: float = 0.0
     rejected: str = ""
     unreachable: str = ""
+    pit: tuple[float, float] | None = None  # a rolling object's last tile: (Δ rad, its k)
+    slow_since: float | None = None  # since when it has been slower than settle_speed
     tiles: dict[tuple[int, int], tuple[str, float]] = field(default_factory=dict)
 
     # ----- inputs -------------------------------------------------------
@@ -158,7 +176,7 @@ class Steering:
             if not c.contains(*target):
                 self.goal = None
                 return f"({target[0]:g}, {target[1]:g}) mm is off the array"
-        self.goal, self.axis = target, None
+        self.goal, self.axis, self.pit = target, None, None
         self.best, self.best_at = math.inf, now
         self.mode = "moving"
         self.since = now
@@ -185,20 +203,29 @@ class Steering:
         gx, gy = self.goal
         ex, ey = gx - x, gy - y
         dist = math.hypot(ex, ey)
+        slow = math.hypot(pose.vel[0], pose.vel[1]) <= c.settle_speed
+        self.slow_since = (self.slow_since or now) if slow else None
         blocked = self._blocked(pose, now)
         if blocked:  # the tiles that still move level: nothing pushes on
             return self._plan(pose, ("level",), "stuck", blocked, now, dist)
-        if dist <= c.hold_radius or (self.mode == "holding" and dist <= c.leave_radius):
+        # a rolling object is held only once it is slow: it may roll through the goal
+        calm = self.slow_since is not None and now - self.slow_since >= c.calm_time / 4
+        if (dist <= c.hold_radius and (calm or self.motion != ROLL)) or \
+                (self.mode == "holding" and dist <= c.leave_radius):
             self.axis = None
             self.best, self.best_at = dist, now
-            return self._plan(pose, ("level",), "holding", f"within {c.hold_radius:g} mm",
-                              now, dist)
+            return self._plan(pose, self._stop_intent(pose), "holding",
+                              f"within {c.hold_radius:g} mm", now, dist)
         if dist < self.best - c.stuck_progress:
             self.best, self.best_at = dist, now
         elif now - self.best_at > c.stuck_time:
             return self._plan(pose, ("level",), "stuck", f"no {c.stuck_progress:g} mm closer in "
                               f"{c.stuck_time:g} s", now, dist)
-        if abs(ex) <= c.centre_zone and abs(ey) <= c.centre_zone:
+        if self.motion == ROLL:
+            parked = self._park(pose, now, dist)
+            if parked is not None:
+                return parked
+        elif abs(ex) <= c.centre_zone and abs(ey) <= c.centre_zone:
             # on the goal tile, off its centre: creep there down a slight, shaken tilt
             self.axis = None
             return self._centre(pose, self.goal, now, dist, f"{dist:.0f} mm from the goal")
@@ -218,10 +245,11 @@ class Steering:
                                       f"it rolls only along {'y' if other == 'x' else 'x'}; "
                                       f"the goal is {abs(ey if other == 'y' else ex):.0f} mm "
                                       f"away along {other}", now, dist)
-        lateral = self._recentre(pose, now, dist, starting=self.sent is None or
-                                 self.sent[0] != self.motion)
-        if lateral is not None:
-            return lateral
+        if self.motion != ROLL:  # along a cylinder's axis its place is no matter
+            lateral = self._recentre(pose, now, dist, starting=self.sent is None or
+                                     self.sent[0] != self.motion)
+            if lateral is not None:
+                return lateral
         if self.axis == "x":
             delta = 0.0 if ex > 0 else math.pi
         else:
@@ -230,6 +258,64 @@ class Steering:
         return self._plan(pose, want, "moving", self.rejected or f"along "
                           f"{'+' if (ex if self.axis == 'x' else ey) > 0 else '-'}{self.axis}",
                           now, dist)
+
+    def _stop_intent(self, pose: ObjectPose) -> Intent:
+        """Where the array rests while it holds: level, or a rolling object's pit, level."""
+        if self.motion != ROLL or self.goal is None:
+            return ("level",)
+        d, kg = self._pit(pose)
+        return pit_intent(d, kg, STOP, 0.0)
+
+    def _pit(self, pose: ObjectPose) -> tuple[float, float]:
+        """The pit of a rolling object's goal (Δ along the way it rolls there, k of the goal
+        tile), chosen once per goal."""
+        if self.pit is None:
+            assert self.goal is not None
+            c = self.config
+            axis = rolls_along(pose.quat)
+            er = axis_errors(self.goal[0] - pose.pos[0], self.goal[1] - pose.pos[1], axis)[0]
+            d = roll_delta(axis, er)
+            gi = min(max(round(self.goal[0] / c.spacing), 0), c.cols - 1)
+            gj = min(max(round(self.goal[1] / c.spacing), 0), c.rows - 1)
+            self.pit = (d, phase_index((gi, gj), d))
+        return self.pit
+
+    def _park(self, pose: ObjectPose, now: float, dist: float) -> Plan | None:
+        """A rolling object on its last stretch (from the gap before the goal tile along the
+        way it rolls, the error along its axis within ``axis_tol``): catch it in the goal
+        tile's pit, then creep it to the centre (steer_roll). None: not there yet."""
+        c = self.config
+        assert self.goal is not None
+        axis = rolls_along(pose.quat)
+        ex, ey = self.goal[0] - pose.pos[0], self.goal[1] - pose.pos[1]
+        er, ea = axis_errors(ex, ey, axis)
+        if abs(ea) > c.axis_tol or abs(er) > c.catch_range:
+            return None
+        self.axis = None
+        d, kg = self._pit(pose)
+        ahead = ex * math.cos(d) + ey * math.sin(d)  # the goal's distance along Δ (mm)
+        speed = math.hypot(pose.vel[0], pose.vel[1])
+        caught = self.sent is not None and self.sent[0] == "pit" and self.sent[3] == CATCH
+        calm = self.slow_since is not None and now - self.slow_since >= c.calm_time
+        # the catch leaves it in the corner at the goal plate's near edge (≈ 75 mm out)
+        near = abs(er) <= c.edge / 2 + 15.0
+        if not near or speed > 2.5 * c.catch_speed or (caught and (not calm or
+                                                                 speed > c.catch_speed)):
+            # arriving (or rolling fast): every tile tilted up the way it came, so it stops
+            # against the goal tile's rising plate (kept until it is calm: each change of
+            # the pit's shape would pump it); never the other way, which at an edge of the
+            # array would roll it off
+            return self._plan(pose, pit_intent(d, kg, CATCH, -c.catch_tilt), "centring",
+                              f"catching it on the goal tile, {dist:.0f} mm away", now, dist)
+        if abs(er) <= c.hold_radius / 2 and abs(ea) > c.hold_radius / 2:
+            # across its axis it is there; along it only a slide brings it closer
+            return self._centre(pose, self.goal, now, dist, f"{dist:.0f} mm from the goal, "
+                                "along its axis", slide=True)
+        if speed > c.settle_speed:  # on a level plate it stops within ~3 mm per mm/s
+            return self._plan(pose, pit_intent(d, kg, STOP, 0.0), "centring",
+                              f"{dist:.0f} mm from the goal, settling", now, dist)
+        return self._plan(pose, pit_intent(d, kg, CREEP, creep_tilt(ahead, c.nudge_roll)),
+                          "centring", f"{dist:.0f} mm from the goal", now, dist)
 
     def _recentre(self, pose: ObjectPose, now: float, dist: float, starting: bool,
                   ) -> Plan | None:
@@ -251,22 +337,29 @@ class Steering:
                             f"centring on tile ({i},{j}) before moving along {self.axis}")
 
     def _centre(self, pose: ObjectPose, target: tuple[float, float], now: float, dist: float,
-                reason: str) -> Plan:
-        """Settle (level) while it still moves fast, then creep towards ``target``."""
+                reason: str, slide: bool | None = None) -> Plan:
+        """Settle (level) while it still moves fast, then creep towards ``target``; a
+        rolling object is rolled there unless ``slide`` (then along its axis, shaken)."""
         c = self.config
         ex, ey = target[0] - pose.pos[0], target[1] - pose.pos[1]
         speed = math.hypot(pose.vel[0], pose.vel[1])
+        slide = self.motion != ROLL if slide is None else slide
         creeping = self.sent is not None and self.sent[0] == "nudge"
         if speed > c.settle_speed * (2 if creeping else 1):
             # it arrives with the momentum of the move, or the creep turned into a slide:
             # stop pushing, let it settle
-            return self._plan(pose, ("level",), "centring", reason + ", settling", now, dist)
-        heading = math.atan2(ey, ex)
-        if creeping and abs(math.remainder(heading - self.sent[1], TWO_PI)) < NUDGE_KEEP:
-            heading = self.sent[1]  # nearly the same way: keep the tilt (each change blends)
+            return self._plan(pose, self._stop_intent(pose), "centring", reason + ", settling",
+                              now, dist)
+        if slide and self.motion == ROLL:  # exactly along its axis: no tilt to roll it
+            heading = (math.pi / 2 if ey > 0 else -math.pi / 2) \
+                if rolls_along(pose.quat) == "x" else (0.0 if ex > 0 else math.pi)
         else:
-            heading = math.remainder(round(heading / NUDGE_STEP) * NUDGE_STEP, TWO_PI)
-        return self._plan(pose, ("nudge", heading), "centring", reason, now, dist)
+            heading = math.atan2(ey, ex)
+            if creeping and abs(math.remainder(heading - self.sent[1], TWO_PI)) < NUDGE_KEEP:
+                heading = self.sent[1]  # nearly the same way: keep the tilt (changes blend)
+            else:
+                heading = math.remainder(round(heading / NUDGE_STEP) * NUDGE_STEP, TWO_PI)
+        return self._plan(pose, ("nudge", heading, slide), "centring", reason, now, dist)
 
     def pattern_update(self, intent: Intent, pose: ObjectPose) -> dict[str, Any] | None:
         """The ``dms/pattern/set`` update that starts ``intent`` now, or None when it must
@@ -276,8 +369,10 @@ class Steering:
         c = self.config
         if intent[0] == "level":
             return dict(LEVEL)
+        if intent[0] == "pit":
+            return pit_update(intent[1], intent[2], intent[4], c.pit_depth)
         if intent[0] == "nudge":
-            roll = self.motion == ROLL
+            roll = not intent[2]
             return {"kind": "sine", "f_s": 0.0, "p_s": 0.0, "ph_s": math.pi / 2,
                     "phi_max": c.nudge_roll if roll else c.nudge_slide, "delta": intent[1],
                     "f_h": c.shake_f, "h_max": 0.0 if roll else c.shake_h, "p_h": 0.0,
@@ -339,8 +434,10 @@ class Steering:
             self.mode, self.since = mode, now
         update = None
         # stopping (level) is never held back by the re-planning interval
+        stop = want == ("level",) or (want is not None and want[0] == "pit" and
+                                      want[3] in (CATCH, STOP))
         if want is not None and want != self.sent and (
-                want == ("level",) or now - self.last_change >= self.config.replan):
+                stop or now - self.last_change >= self.config.replan):
             update = self.pattern_update(want, pose)
             if update is None:
                 reason += " (waiting for the cycle to start)"

@@ -1,0 +1,74 @@
+"""Parking a rolling object (pure): the static "pit" patterns of the last tile.
+
+A cylinder on a level plate is held only by its rolling resistance (0.2 mm on a 20 mm
+radius: 0.01 rad), so it keeps most of the speed the rolling pattern gives it (up to
+0.5 m/s) and crosses the goal tile, at an edge off the array, in the second a pattern
+change takes to reach the plates. A level array is no better: its gaps are troughs (the
+material sags about 20 mm), the only places a cylinder stops.
+
+So for the last tile the array is set to a static shape (a sine pattern with no
+frequency: every tile holds one pose), a *pit*: the goal tile's column (or row) lowered by
+``pit_depth`` and its neighbours raised as much, so the material on either side of the
+goal tile slopes down to it and a cylinder that arrives on it cannot roll back into the
+gap or, when there is a neighbour beyond, on past it. Three tilts of the same pit:
+
+* catch: every tile tilted up towards the way the object is going (``catch_tilt``), so it
+  rolls down the last gap's material and stops against the goal tile's rising plate,
+  in the corner at the plate's near edge, even at an edge of the array;
+* stop: no tilt; the goal tile is level, walled on the side it came from;
+* creep: every tile tilted ``nudge_roll`` (just above the rolling resistance) towards the
+  goal's centre, so the object rolls there slowly.
+
+Along Δ the pattern's phase index is k = i cos Δ + j sin Δ: tiles with the goal's k form
+the bottom of the pit, those at k ± 1 its walls.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+#: Height of the pit's middle (mm): the presets' r0.
+PIT_R0 = 70.0
+CATCH, STOP, CREEP = "catch", "stop", "creep"
+
+
+def pit_update(delta: float, k_goal: float, tilt: float, depth: float) -> dict[str, Any]:
+    """The ``dms/pattern/set`` update of a static pit along ``delta`` (rad): tiles with
+    phase index ``k_goal`` at r0 − ``depth`` (mm), those at k_goal ± 1 at r0 + ``depth``,
+    every tile tilted ``tilt`` rad (signed: > 0 down towards Δ)."""
+    return {"kind": "sine", "delta": delta, "f_s": 0.0, "p_s": 0.0,
+            "ph_s": math.copysign(math.pi / 2, tilt) if tilt else math.pi / 2,
+            "phi_max": abs(tilt), "f_h": 0.0, "p_h": math.pi, "h_max": depth,
+            # sin(ph_h + k·π) = −1 at k = k_goal and +1 at k_goal ± 1
+            "ph_h": math.remainder(-math.pi / 2 - k_goal * math.pi, 2 * math.pi),
+            "r0": PIT_R0}
+
+
+def axis_errors(ex: float, ey: float, roll_axis: str) -> tuple[float, float]:
+    """The error (mm) across a rolling object's axis (the way it rolls) and along it."""
+    return (ex, ey) if roll_axis == "x" else (ey, ex)
+
+
+def roll_delta(roll_axis: str, error: float) -> float:
+    """Δ (rad) of a move along the grid axis ``roll_axis`` towards a signed ``error``."""
+    if roll_axis == "x":
+        return 0.0 if error > 0 else math.pi
+    return math.pi / 2 if error > 0 else -math.pi / 2
+
+
+def phase_index(index: tuple[float, float], delta: float) -> float:
+    """k = i cos Δ + j sin Δ, rounded when it is an integer."""
+    k = index[0] * math.cos(delta) + index[1] * math.sin(delta)
+    return float(round(k)) if abs(k - round(k)) < 1e-9 else k
+
+
+def pit_intent(delta: float, k_goal: float, role: str, tilt: float) -> tuple:
+    """The steering intent of a pit: ("pit", Δ rad, k of the goal, role, signed tilt rad)."""
+    return ("pit", delta, k_goal, role, tilt)
+
+
+def creep_tilt(error_along: float, nudge: float) -> float:
+    """Signed tilt (rad, along the pit's Δ) that rolls the object towards its goal when the
+    goal is ``error_along`` mm ahead along Δ."""
+    return math.copysign(nudge, error_along)
