@@ -3,10 +3,12 @@
 Seeded runs: the object starts on tile (0, 0) (shifted by up to ±5 mm by the seed), a
 goal ``{"tile": [2, 2]}`` is put on ``dms/object/<name>/goal`` and the run succeeds when
 the object is held within 40 mm of the goal's centre for 5 s; the time to goal is when
-that hold began (s after the goal). ``--redirect`` puts a second goal when the object
-first reaches the goal tile's column; ``--fault`` kills the tile under the object while it
-moves and checks that its neighbours hold, the world runs on and the steering reports
-the object stuck.
+that hold began (s after the goal). ``--redirect I,J`` puts a second goal, as a user
+would, ``--redirect-at`` s after the first (or, without it, when the object first reaches
+the first goal's column); the run then succeeds when the object is held at the second
+goal, and the time from the redirect to that hold is reported. ``--fault`` kills the
+tile under the object while it moves and checks that its neighbours hold, the world
+runs on and the steering reports the object stuck.
 
     nice -n 19 python bench/world_steer.py --object disk --seeds 0-4 --json out.json
 """
@@ -56,7 +58,7 @@ def held_since(path, goal, t_from: float, radius: float = HOLD_R, hold: float = 
 
 
 def run(obj: str, seed: int, goal: tuple[int, int], limit: float, redirect=None,
-        fault: bool = False) -> dict:
+        fault: bool = False, redirect_at: float | None = None) -> dict:
     name = obj.split("@")[0]
     lay = make_layout("3x3", D, L, [obj])
     c0, w0 = time.process_time(), time.monotonic()
@@ -72,8 +74,9 @@ def run(obj: str, seed: int, goal: tuple[int, int], limit: float, redirect=None,
 
     def each(w: VirtualWorld) -> bool:
         p = w.latest(name)
-        if redirect is not None and state["redirected"] is None and \
-                abs(p.pos[0] - target[0]) < 60:
+        due = p.t - t_goal >= redirect_at if redirect_at is not None else \
+            abs(p.pos[0] - target[0]) < 60
+        if redirect is not None and state["redirected"] is None and due:
             w.put(key, json.dumps({"tile": list(redirect)}).encode())
             state["redirected"] = p.t
         if fault and state["killed"] is None and p.over.kind == "tile" and \
@@ -97,10 +100,14 @@ def run(obj: str, seed: int, goal: tuple[int, int], limit: float, redirect=None,
         world_unstable=vw.world.unstable, world_skipped=vw.world.skipped,
         versions=vw.coordinator.book.active.version if vw.coordinator.book.active else 0,
         cpu=time.process_time() - c0, wall=time.monotonic() - w0,
-        sim=vw.latest(name).t - t_goal)
+        sim=vw.latest(name).t - t_goal,
+        track=[(round(q.t - t_goal, 1), round(q.pos[0]), round(q.pos[1]))
+               for q in path[::max(1, len(path) // 400)]])
     if redirect is not None:
-        out["redirect"] = {"to": list(redirect), "at": None if state["redirected"] is None
-                           else state["redirected"] - t_goal}
+        at = state["redirected"]
+        out["redirect"] = {"to": list(redirect), "at": None if at is None else at - t_goal,
+                           "time_to_goal": None if since is None or at is None
+                           else since - at}
     if fault:
         tid, at, idx = state["killed"] or (None, None, None)
         st = vw.world.last_status
@@ -119,7 +126,10 @@ def main() -> int:
     ap.add_argument("--seeds", default="0-4", help="seeds, e.g. 0-4 or 1,3")
     ap.add_argument("--goal", default="2,2", help="goal tile I,J (default 2,2)")
     ap.add_argument("--redirect", default=None, metavar="I,J",
-                    help="a second goal, put when the object reaches the first's column")
+                    help="a second goal (see --redirect-at)")
+    ap.add_argument("--redirect-at", type=float, default=None, metavar="S",
+                    help="s after the first goal to put the second (default: when the "
+                         "object reaches the first goal's column)")
     ap.add_argument("--fault", action="store_true", help="kill the tile under the object")
     ap.add_argument("--limit", type=float, default=200.0, help="s of virtual time per run")
     ap.add_argument("--json", default=None, metavar="FILE")
@@ -131,9 +141,11 @@ def main() -> int:
     redirect = tuple(int(v) for v in args.redirect.split(",")) if args.redirect else None
     results = []
     for seed in seeds:
-        r = run(f"{args.object}@0,0", seed, goal, args.limit, redirect, args.fault)
+        r = run(f"{args.object}@0,0", seed, goal, args.limit, redirect, args.fault,
+                args.redirect_at)
         results.append(r)
-        print(json.dumps({k: v for k, v in r.items() if k != "steer"}), flush=True)
+        print(json.dumps({k: v for k, v in r.items() if k not in ("steer", "track")}),
+              flush=True)
     ok = sum(r["ok"] for r in results)
     times = [r["time_to_goal"] for r in results if r["time_to_goal"] is not None]
     summary = {"runs": len(results), "held": ok,
