@@ -16,6 +16,8 @@ goal came last). From each pose the controller chooses
 * level tiles (φ_max = h_max = 0) once it is within ``hold_radius`` of the goal, kept
   while it stays within ``leave_radius``: the object rests on a level plate.
 
+The intents and the pattern updates that carry them out are in
+:mod:`sim.world.steer_patterns`, a rolling object's last tile in :mod:`sim.world.steer_roll`.
 Every change is a plain update for ``dms/pattern/set``: the coordinator validates it like
 any user's (tolerance, L_min on every link), and its rejection comes back as a pattern
 error, which the controller reports. It never pushes on when it should not: a tile near
@@ -30,6 +32,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from sim.world.steer_patterns import (
+    LEVEL,
+    ROLL,
+    SLIDE,
+    START_LEAD,
+    Intent,
+    intent_update,
+)
 from sim.world.steer_roll import (
     CATCH,
     CREEP,
@@ -38,29 +48,21 @@ from sim.world.steer_roll import (
     creep_tilt,
     phase_index,
     pit_intent,
-    pit_update,
+    roll_axis,
     roll_delta,
+    rolls_along,
 )
-from tilenode.core.patterns import PRESETS, TWO_PI, StatesPattern
+from tilenode.core.patterns import TWO_PI
 from tilenode.wire.objects import ObjectGoal, ObjectPose, SteerStatus
 
-ROLL, SLIDE = "roll", "slide"
-#: The update that levels every tile (B's frequencies, no amplitude: at r0, not tilted).
-LEVEL: dict[str, Any] = {"preset": "B", "phi_max": 0.0, "h_max": 0.0}
-#: s from a move's first put to the moment its pattern is where the offline trial starts
-#: (the coordinator applies a change 0.09 s after it arrives; the tiles blend over 1 s)
-START_LEAD = 0.5
-#: s from a 6-state move's put to its effect (the coordinator's lead and the blend's start)
-STATES_LEAD = 0.3
+__all__ = ["LEVEL", "ROLL", "SLIDE", "START_LEAD", "Intent", "Plan", "SteerConfig",
+           "Steering", "roll_axis", "rolls_along"]
+
 #: Headings of the centring tilt are rounded to this (rad), so it is re-planned only when
 #: the direction to the goal really turns.
 NUDGE_STEP = math.radians(15)
 #: A centring tilt is kept while the way to the target turns by less than this (rad).
 NUDGE_KEEP = math.radians(35)
-#: Height of level tiles (mm): the presets' r0.
-LEVEL_R0 = 70.0
-#: An intent: ("level",) or (pattern kind "roll"/"slide", Δ rad).
-Intent = tuple
 
 
 @dataclass(frozen=True)
@@ -110,21 +112,6 @@ class Plan:
 
     update: dict[str, Any] | None
     status: SteerStatus
-
-
-def roll_axis(quat: list[float] | tuple[float, ...]) -> tuple[float, float]:
-    """Horizontal unit direction (x, y) of a cylinder's axis (its body y axis)."""
-    w, x, y, z = quat
-    ax, ay = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z)
-    n = math.hypot(ax, ay)
-    return (0.0, 1.0) if n < 1e-9 else (ax / n, ay / n)
-
-
-def rolls_along(quat: list[float] | tuple[float, ...]) -> str:
-    """The grid axis ("x" or "y") a cylinder with orientation ``quat`` rolls along: the one
-    most nearly across its axis."""
-    ax, ay = roll_axis(quat)
-    return "x" if abs(ax) <= abs(ay) else "y"
 
 
 @dataclass
@@ -363,46 +350,8 @@ class Steering:
 
     def pattern_update(self, intent: Intent, pose: ObjectPose) -> dict[str, Any] | None:
         """The ``dms/pattern/set`` update that starts ``intent`` now, or None when it must
-        wait for its moment. A move starts at the phase the offline trial starts at, for
-        the tile under the object: B through its phase offsets; the 6-state cycle (which
-        has none) by waiting for the array time at which that tile enters state 0."""
-        c = self.config
-        if intent[0] == "level":
-            return dict(LEVEL)
-        if intent[0] == "pit":
-            return pit_update(intent[1], intent[2], intent[4], c.pit_depth)
-        if intent[0] == "nudge":
-            roll = not intent[2]
-            return {"kind": "sine", "f_s": 0.0, "p_s": 0.0, "ph_s": math.pi / 2,
-                    "phi_max": c.nudge_roll if roll else c.nudge_slide, "delta": intent[1],
-                    "f_h": c.shake_f, "h_max": 0.0 if roll else c.shake_h, "p_h": 0.0,
-                    "ph_h": 0.0, "r0": LEVEL_R0}
-        motion, delta = intent
-        k = self._phase_index(pose, delta)
-        t_start = pose.t + START_LEAD
-        if motion == ROLL:
-            p = PRESETS["B"]
-            return {"preset": "B", "delta": delta, "phi_max": c.roll_phi,
-                    "ph_s": _wrap(-TWO_PI * p["f_s"] * t_start - k * p["p_s"] +
-                                  p.get("ph_s", 0.0)),
-                    "ph_h": _wrap(-TWO_PI * p["f_h"] * t_start - k * p["p_h"] +
-                                  p.get("ph_h", 0.0))}
-        t_s = PRESETS[c.slide_preset].get("t_s", StatesPattern.t_s)
-        # tile k is in state (floor(t / t_s) + 3k) mod 6 (Table II): start while the tile
-        # under the object is about to tilt towards Δ or just has (state 5, or early in
-        # state 0), never while it would tilt it back (off the array, at an edge)
-        at = pose.t + STATES_LEAD
-        state = (math.floor(at / t_s) + 3 * round(k)) % 6
-        into = at - math.floor(at / t_s) * t_s
-        if state == 5 or (state == 0 and into < 0.4 * t_s):
-            return {"preset": c.slide_preset, "delta": delta}
-        return None
-
-    def _phase_index(self, pose: ObjectPose, delta: float) -> float:
-        c = self.config
-        i, j = round(pose.pos[0] / c.spacing), round(pose.pos[1] / c.spacing)
-        k = i * math.cos(delta) + j * math.sin(delta)
-        return float(round(k)) if abs(k - round(k)) < 1e-9 else k
+        wait for its moment (:func:`~sim.world.steer_patterns.intent_update`)."""
+        return intent_update(intent, pose, self.config)
 
     def _blocked(self, pose: ObjectPose, now: float) -> str:
         """Why the tiles around the object cannot move it now ("" when they can)."""
@@ -450,6 +399,3 @@ class Steering:
                              delta=delta, reason=reason, id=self.goal_id, since=self.since)
         return Plan(update, status)
 
-
-def _wrap(angle: float) -> float:
-    return math.remainder(angle, TWO_PI)

@@ -1,4 +1,5 @@
-"""Parking a rolling object (pure): the static "pit" patterns of the last tile.
+"""Rolling objects (pure): which way a cylinder rolls, and the static "pit" patterns that
+park it on its last tile.
 
 A cylinder on a level plate is held only by its rolling resistance (0.2 mm on a 20 mm
 radius: 0.01 rad), so it keeps most of the speed the rolling pattern gives it (up to
@@ -72,3 +73,18 @@ def creep_tilt(error_along: float, nudge: float) -> float:
     """Signed tilt (rad, along the pit's Δ) that rolls the object towards its goal when the
     goal is ``error_along`` mm ahead along Δ."""
     return math.copysign(nudge, error_along)
+
+
+def roll_axis(quat: list[float] | tuple[float, ...]) -> tuple[float, float]:
+    """Horizontal unit direction (x, y) of a cylinder's axis (its body y axis)."""
+    w, x, y, z = quat
+    ax, ay = 2 * (x * y - w * z), 1 - 2 * (x * x + z * z)
+    n = math.hypot(ax, ay)
+    return (0.0, 1.0) if n < 1e-9 else (ax / n, ay / n)
+
+
+def rolls_along(quat: list[float] | tuple[float, ...]) -> str:
+    """The grid axis ("x" or "y") a cylinder with orientation ``quat`` rolls along: the one
+    most nearly across its axis."""
+    ax, ay = roll_axis(quat)
+    return "x" if abs(ax) <= abs(ay) else "y"
