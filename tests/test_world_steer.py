@@ -137,6 +137,28 @@ def test_no_progress_for_the_stuck_time_makes_it_stuck() -> None:
     assert plan.status.mode == "stuck" and "no 30 mm closer" in plan.status.reason
 
 
+def test_the_stuck_clock_starts_when_the_move_does() -> None:
+    """Time spent waiting for the cycle (up to a cycle: 30 s for S100_240, after a redirect
+    on top of the last move's carry and a centring) is not counted as no progress."""
+    t0 = 17.2  # tile (1, 0) (k = 1) is next about to tilt towards Δ at array time 40 s
+    s = steering(now=t0)
+    s.set_goal(ObjectGoal(tile=[0, 0]), t0)
+    t = t0
+    plan = upd(s, pose(250.0, 0, t=t), t)
+    while plan.update is None and t < t0 + 40.0:
+        assert "waiting" in plan.status.reason
+        t += 0.5
+        plan = upd(s, pose(250.0, 0, t=t), t)
+    assert plan.update == {"preset": "S100_240", "delta": math.pi} and t - t0 > 20.0
+    start = t
+    while t < start + 40.0:  # no progress, but for less than 45 s of the move
+        t += 5.0
+        plan = upd(s, pose(250.0, 0, t=t), t)
+        assert plan.status.mode == "moving", (t - t0, plan.status.reason)
+    plan = upd(s, pose(250.0, 0, t=start + 46.0), start + 46.0)
+    assert plan.status.mode == "stuck" and "no 30 mm closer" in plan.status.reason
+
+
 def test_a_new_goal_redirects_and_no_goal_levels() -> None:
     s = steering(ROLL)
     s.set_goal(ObjectGoal(tile=[2, 0]), 0.0)

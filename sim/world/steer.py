@@ -390,6 +390,11 @@ class Steering:
             update = self.pattern_update(want, pose)
             if update is None:
                 reason += " (waiting for the cycle to start)"
+                if dist is not None:
+                    # a deliberate wait (up to a cycle, 60 s for the 6-state one, while the
+                    # last pattern may still carry it away after a redirect): progress is
+                    # measured from where the move starts
+                    self.best, self.best_at = dist, now
             else:
                 self.sent, self.last_change = want, now
         self.reason = reason
