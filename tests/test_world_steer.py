@@ -159,6 +159,23 @@ def test_the_stuck_clock_starts_when_the_move_does() -> None:
     assert plan.status.mode == "stuck" and "no 30 mm closer" in plan.status.reason
 
 
+def test_a_redirect_that_turns_the_move_centres_it_first() -> None:
+    """Moving along +y, 41 mm off row 1's line (within the 50 mm a running move allows), a
+    new goal along +x is a new start: centre on the tile (0, 1) now, rather than wait for
+    the cycle while the +y move carries it on into the gap."""
+    s = steering()
+    s.set_goal(ObjectGoal(tile=[0, 2]), 0.0)
+    t = forward_state_time(0)
+    assert upd(s, pose(0, 0, t), t).update == {"preset": "S100_240", "delta": math.pi / 2}
+    t += 12.0
+    assert upd(s, pose(5, 199, t), t).status.mode == "moving"  # the same move: on it goes
+    s.set_goal(ObjectGoal(tile=[2, 1]), t)
+    plan = upd(s, pose(5, 199, t + 0.1), t + 0.1)
+    assert plan.status.mode == "centring" and "tile (0,1)" in plan.status.reason
+    assert plan.update is not None and plan.update["kind"] == "sine"
+    assert abs(plan.update["delta"] - math.pi / 2) < 0.3  # tilted towards the tile's centre
+
+
 def test_a_new_goal_redirects_and_no_goal_levels() -> None:
     s = steering(ROLL)
     s.set_goal(ObjectGoal(tile=[2, 0]), 0.0)

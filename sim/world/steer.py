@@ -232,16 +232,16 @@ class Steering:
                                       f"it rolls only along {'y' if other == 'x' else 'x'}; "
                                       f"the goal is {abs(ey if other == 'y' else ex):.0f} mm "
                                       f"away along {other}", now, dist)
-        if self.motion != ROLL:  # along a cylinder's axis its place is no matter
-            lateral = self._recentre(pose, now, dist, starting=self.sent is None or
-                                     self.sent[0] != self.motion)
-            if lateral is not None:
-                return lateral
         if self.axis == "x":
             delta = 0.0 if ex > 0 else math.pi
         else:
             delta = math.pi / 2 if ey > 0 else -math.pi / 2
         want = (self.motion, delta)
+        if self.motion != ROLL:  # along a cylinder's axis its place is no matter
+            # a move in another direction (a turn, a redirect) starts afresh
+            lateral = self._recentre(pose, now, dist, starting=self.sent != want)
+            if lateral is not None:
+                return lateral
         return self._plan(pose, want, "moving", self.rejected or f"along "
                           f"{'+' if (ex if self.axis == 'x' else ey) > 0 else '-'}{self.axis}",
                           now, dist)
