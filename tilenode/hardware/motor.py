@@ -50,6 +50,33 @@ class MotorConfig:
     watchdog: float = 0.1
 
 
+def pd_substeps(th: float, sp: float, tg: float, n: int, h: float, stop: bool,
+                lim: tuple[float, float, float, float, float, float]) -> tuple[float, float]:
+    """One leg of the PD cascade (zero integral gains) over ``n`` substeps of ``h`` s:
+    angle ``th`` (rad) and speed ``sp`` (rad/s) towards ``tg`` (rad), or to a stop
+    (``stop``: zero velocity setpoint). ``lim`` = (pos_kp, vel_kp, max_speed, max_accel,
+    theta_min, theta_max). The reference the closed-form paths are checked against."""
+    pkp, vkp, vmax, amax, lo, hi = lim
+    for _ in range(n):
+        if stop:
+            if sp == 0.0 and lo <= th <= hi:
+                break  # nothing moves: every term below is zero
+            v_set = 0.0
+        else:
+            v_set = pkp * (tg - th)
+            v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
+        acc = vkp * (v_set - sp)
+        acc = amax if acc > amax else -amax if acc < -amax else acc
+        sp += acc * h
+        sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
+        th += sp * h
+        if th < lo:
+            th, sp = lo, 0.0
+        elif th > hi:
+            th, sp = hi, 0.0
+    return th, sp
+
+
 class MotorModel:
     """Three legs; state ``theta`` (rad) and ``speed`` (rad/s)."""
 
@@ -121,6 +148,7 @@ class MotorModel:
         cfg, g = self.config, self.geometry
         sub, vkp = cfg.substep, cfg.vel_kp
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
+        lim = (cfg.pos_kp, vkp, vmax, amax, lo, hi)
         remaining, since, n, part = dt, self._since_setpoint, 0, 0.0
         while remaining > 1e-12:
             if remaining >= sub:
@@ -149,18 +177,10 @@ class MotorModel:
                 if lo <= th_n <= hi:  # monotone in between: the speed keeps its sign
                     th, sp, todo = th_n, sp * rn, 0
                     self.stop_jumps += 1
-            steps = [sub] * todo + ([part] if part else [])
-            self.loop_substeps += len(steps)
-            for h in steps:
-                acc = -vkp * sp
-                acc = amax if acc > amax else -amax if acc < -amax else acc
-                sp += acc * h
-                sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
-                th += sp * h
-                if th < lo:
-                    th, sp = lo, 0.0
-                elif th > hi:
-                    th, sp = hi, 0.0
+            self.loop_substeps += todo + (1 if part else 0)
+            th, sp = pd_substeps(th, sp, th, todo, sub, True, lim)
+            if part:
+                th, sp = pd_substeps(th, sp, th, 1, part, True, lim)
             th_out.append(th)
             sp_out.append(sp)
         self.theta, self.speed = np.array(th_out), np.array(sp_out)
@@ -255,26 +275,18 @@ class MotorModel:
         cfg, g = self.config, self.geometry
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
         pkp, vkp = cfg.pos_kp, cfg.vel_kp
+        lim = (pkp, vkp, vmax, amax, lo, hi)
+        runs: list[list] = []  # the schedule as runs of equal (h, stop): [h, stop, count]
+        for h, stop, _ in schedule:
+            if runs and runs[-1][0] == h and runs[-1][1] == stop:
+                runs[-1][2] += 1
+            else:
+                runs.append([h, stop, 1])
         th_out, sp_out = [], []
         for th, sp, tg in zip(self.theta.tolist(), self.speed.tolist(), self.target.tolist(),
                               strict=True):
-            for h, stop, _ in schedule:
-                if stop:
-                    if sp == 0.0 and lo <= th <= hi:
-                        continue  # nothing moves: every term below is zero
-                    v_set = 0.0
-                else:
-                    v_set = pkp * (tg - th)
-                    v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
-                acc = vkp * (v_set - sp)
-                acc = amax if acc > amax else -amax if acc < -amax else acc
-                sp += acc * h
-                sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
-                th += sp * h
-                if th < lo:
-                    th, sp = lo, 0.0
-                elif th > hi:
-                    th, sp = hi, 0.0
+            for h, stop, count in runs:
+                th, sp = pd_substeps(th, sp, tg, count, h, stop, lim)
             th_out.append(th)
             sp_out.append(sp)
         self.theta, self.speed = np.array(th_out), np.array(sp_out)
@@ -291,6 +303,7 @@ class MotorModel:
         assert lin is not None
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
         pkp, vkp, sub, recheck = cfg.pos_kp, cfg.vel_kp, cfg.substep, self.RECHECK
+        lim = (pkp, vkp, vmax, amax, lo, hi)
         w00, w01, w10, w11 = lin.w
         r2c, s_th, facets, powers = lin.r2_const, lin.s_theta, lin.facets, lin.powers
         th_out, sp_out = [], []
@@ -322,18 +335,7 @@ class MotorModel:
                 else:
                     todo, h, rest = 1, rest, 0.0
                 loops += todo
-                for _ in range(todo):
-                    v_set = pkp * (tg - th)
-                    v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
-                    acc = vkp * (v_set - sp)
-                    acc = amax if acc > amax else -amax if acc < -amax else acc
-                    sp += acc * h
-                    sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
-                    th += sp * h
-                    if th < lo:
-                        th, sp = lo, 0.0
-                    elif th > hi:
-                        th, sp = hi, 0.0
+                th, sp = pd_substeps(th, sp, tg, todo, h, False, lim)
             th_out.append(th)
             sp_out.append(sp)
         self.linear_jumps += jumps
