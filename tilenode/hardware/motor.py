@@ -50,6 +50,22 @@ class MotorConfig:
     watchdog: float = 0.1
 
 
+def _substeps_of(dt: float, sub: float, since: float) -> tuple[int, float, float]:
+    """``dt`` (s) as n full substeps of ``sub`` s and a partial one (s), and the watchdog
+    clock ``since`` advanced substep by substep, exactly as the substep loop adds it."""
+    remaining, n, part = dt, 0, 0.0
+    while remaining > 1e-12:
+        if remaining >= sub:
+            remaining -= sub
+            since += sub
+            n += 1
+        else:
+            since += remaining
+            part = remaining
+            break
+    return n, part, since
+
+
 def pd_substeps(th: float, sp: float, tg: float, n: int, h: float, stop: bool,
                 lim: tuple[float, float, float, float, float, float]) -> tuple[float, float]:
     """One leg of the PD cascade (zero integral gains) over ``n`` substeps of ``h`` s:
@@ -149,16 +165,7 @@ class MotorModel:
         sub, vkp = cfg.substep, cfg.vel_kp
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
         lim = (cfg.pos_kp, vkp, vmax, amax, lo, hi)
-        remaining, since, n, part = dt, self._since_setpoint, 0, 0.0
-        while remaining > 1e-12:
-            if remaining >= sub:
-                remaining -= sub
-                since += sub
-                n += 1
-            else:
-                since += remaining
-                part = remaining
-                break
+        n, part, since = _substeps_of(dt, sub, self._since_setpoint)
         self._since_setpoint, self._stopping = since, True
         if part > sub * (1.0 - 1e-12):  # a full substep short by rounding (< 1e-15 s)
             n, part = n + 1, 0.0
@@ -189,16 +196,7 @@ class MotorModel:
         """:meth:`step` when no stop falls into ``dt``; False (and nothing done) if one
         does. The substep lengths and the watchdog clock add up exactly as in the loop."""
         sub = self.config.substep
-        remaining, since, n, part = dt, self._since_setpoint, 0, 0.0
-        while remaining > 1e-12:
-            if remaining >= sub:
-                remaining -= sub
-                since += sub
-                n += 1
-            else:
-                since += remaining
-                part = remaining
-                break
+        n, part, since = _substeps_of(dt, sub, self._since_setpoint)
         if since > self.config.watchdog:
             return False
         if n or part:
