@@ -1,9 +1,9 @@
 """Optional dependencies: which extra installs each one, and a one-line error when missing.
 
 The core install (``pip install -e .``) is what a tile host and ``sim demo`` need.
-Physics, plotting, recording, Foxglove and progress bars are extras; every command
-imports them inside the function that needs them, so a host without them never
-loads them. :func:`require` turns a missing one into :class:`MissingExtra`, which
+Physics, plotting, recording, Foxglove, the camera tracker and progress bars are
+extras; every command imports them inside the function that needs them, so a host
+without them never loads them. :func:`require` turns a missing one into :class:`MissingExtra`, which
 the command lines print as one line naming the extra to install.
 """
 
@@ -21,6 +21,7 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "mcap": ("mcap", "record"),
     "foxglove": ("foxglove-sdk", "foxglove"),
     "tqdm": ("tqdm", "progress"),
+    "cv2": ("opencv-python-headless", "tracker"),
 }
 
 

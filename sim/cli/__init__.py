@@ -20,6 +20,7 @@ SUBCOMMANDS = [
     "sim.cli.objects",
     "sim.cli.world",
     "sim.cli.steer",
+    "sim.cli.track",
     "sim.cli.recording",
     "sim.cli.view",
     "sim.cli.topics",
