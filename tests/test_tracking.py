@@ -20,18 +20,18 @@ import pytest
 pytest.importorskip("cv2", reason="the tracker needs OpenCV: pip install -e '.[tracker]'")
 pytest.importorskip("mujoco", reason="rendered frames need MuJoCo: pip install -e '.[objects]'")
 
-from sim.tracking.calibration import Calibration  # noqa: E402
-from sim.tracking.colour import parse_object  # noqa: E402
-from sim.tracking.publisher import TrackPublisher  # noqa: E402
-from sim.tracking.render import TopCamera, object_colours, render  # noqa: E402
-from sim.tracking.tracker import ArrayGeometry, Tracker  # noqa: E402
-from sim.world.layout import make_layout  # noqa: E402
-from sim.world.physics import WorldSim  # noqa: E402
-from sim.world.tiles import REST  # noqa: E402
-from tilenode.errors import ParamError  # noqa: E402
-from tilenode.runtime.memory import MemoryHub  # noqa: E402
-from tilenode.runtime.transport import Inbox  # noqa: E402
-from tilenode.wire.messages import ObjectPose, decode  # noqa: E402
+from sim.tracking.calibration import Calibration
+from sim.tracking.colour import parse_object
+from sim.tracking.publisher import TrackPublisher
+from sim.tracking.render import TopCamera, object_colours, render
+from sim.tracking.tracker import ArrayGeometry, Tracker
+from sim.world.layout import make_layout
+from sim.world.physics import WorldSim
+from sim.world.tiles import REST
+from tilenode.errors import ParamError
+from tilenode.runtime.memory import MemoryHub
+from tilenode.runtime.transport import Inbox
+from tilenode.wire.messages import ObjectPose, decode
 
 pytestmark = pytest.mark.timeout(90)
 
@@ -91,11 +91,11 @@ def near_camera() -> tuple[TopCamera, Calibration]:
                                        "camera": [*CENTRE, cam.height]})
 
 
-# (x, y) mm, what it is over
+# (x, y) mm (off the pixel grid), what it is over
 SPOTS = [((240.0, 240.0), ("tile", [[1, 1]])),            # on tile (1, 1)'s centre
-         ((360.0, 240.0), ("gap", [[1, 1], [2, 1]])),     # in the gap east of it
-         ((213.0, 271.0), ("tile", [[1, 1]])),            # off the centre
-         ((120.0, 360.0), ("corner", [[0, 1], [1, 1], [0, 2], [1, 2]]))]
+         ((361.3, 240.9), ("gap", [[1, 1], [2, 1]])),     # in the gap east of it
+         ((213.7, 271.3), ("tile", [[1, 1]])),            # off the centre
+         ((120.6, 359.1), ("corner", [[0, 1], [1, 1], [0, 2], [1, 2]]))]
 
 
 @pytest.mark.parametrize("camera", [far_camera, near_camera], ids=["orthographic", "pinhole"])
