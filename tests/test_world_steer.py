@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -201,15 +202,25 @@ def test_a_cylinder_in_the_last_gap_is_caught_in_the_goal_tiles_pit_then_crept_i
     assert pat.formula(0.0, 2.0) == pytest.approx((-0.12, 45.0))  # tilted up the way it came
     # resting in the corner at the goal plate's near edge: kept caught until calm (2 s)
     assert upd(s, moving(404.0, 0.0, 2.0), 2.0).update is None
-    plan = upd(s, moving(404.0, 0.0, 2.0), 4.5)
-    assert "catching" not in plan.status.reason
-    phi, r = merge(None, plan.update).formula(0.0, 2.0)
-    assert phi == pytest.approx(0.015) and r == pytest.approx(45.0)  # creeps on, still a pit
+    # then the plate turns towards the centre 0.01 rad a second (at once it would release
+    # the object from the corner too fast to stop on the plate), still a pit
+    tilts = []
+    for t in range(13):
+        plan = upd(s, moving(404.0, 0.0, 2.0), 4.5 + t)
+        assert "catching" not in plan.status.reason and plan.update is not None
+        phi, r = merge(None, plan.update).formula(0.0, 2.0)
+        tilts.append(phi)
+        assert r == pytest.approx(45.0)
+    assert tilts[0] == pytest.approx(-0.11) and tilts[11] == pytest.approx(0.0, abs=1e-9)
+    assert tilts[12] == pytest.approx(0.01)
+    assert max(b - a for a, b in itertools.pairwise(tilts)) == pytest.approx(0.01)
+    plan = upd(s, moving(404.0, 0.0, 2.0), 17.5)
+    assert merge(None, plan.update).formula(0.0, 2.0)[0] == pytest.approx(0.015)  # the creep
     # creeping faster than 20 mm/s: the pit goes level (rolling resistance stops it)
-    plan = upd(s, moving(430.0, 0.0, 30.0), 4.6)
+    plan = upd(s, moving(430.0, 0.0, 30.0), 17.6)
     assert merge(None, plan.update).formula(0.0, 2.0) == pytest.approx((0.0, 45.0))
     # held in the level pit once within 25 mm and slow for half a second
-    upd(s, moving(470.0, 0.0, 5.0), 6.0)
-    plan = upd(s, moving(470.0, 0.0, 5.0), 6.6)
+    upd(s, moving(470.0, 0.0, 5.0), 19.0)
+    plan = upd(s, moving(470.0, 0.0, 5.0), 19.6)
     assert plan.status.mode == "holding"
     assert s.sent == ("pit", 0.0, 2.0, "stop", 0.0)

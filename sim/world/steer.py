@@ -93,6 +93,7 @@ class SteerConfig:
     catch_range: float = 165.0  # mm from the goal along the way it rolls: the last gap on
     catch_speed: float = 60.0  # mm/s: faster than this on the goal tile, catch it again
     calm_time: float = 2.0  # s slower than settle_speed before a caught object is crept on
+    creep_step: float = 0.01  # rad a replan: how fast the goal plate turns from the catch
     tile_timeout: float = 1.0  # s without a state from a tile: it is down
 
     def centre(self, index: tuple[int, int] | list[int]) -> tuple[float, float]:
@@ -298,11 +299,19 @@ class Steering:
             # across its axis it is there; along it only a slide brings it closer
             return self._centre(pose, self.goal, now, dist, f"{dist:.0f} mm from the goal, "
                                 "along its axis", slide=True)
-        if speed > c.settle_speed:  # on a level plate it stops within ~3 mm per mm/s
-            return self._plan(pose, pit_intent(d, kg, STOP, 0.0), "centring",
-                              f"{dist:.0f} mm from the goal, settling", now, dist)
-        return self._plan(pose, pit_intent(d, kg, CREEP, creep_tilt(ahead, c.nudge_roll)),
-                          "centring", f"{dist:.0f} mm from the goal", now, dist)
+        was = self.sent[4] if self.sent is not None and self.sent[0] == "pit" else 0.0
+        toward = creep_tilt(ahead, c.nudge_roll)
+        if speed > c.settle_speed:
+            if was * toward > 0:  # it rolls to the centre: level (it stops within ~3 mm
+                # per mm/s)
+                return self._plan(pose, pit_intent(d, kg, STOP, 0.0), "centring",
+                                  f"{dist:.0f} mm from the goal, settling", now, dist)
+            toward = was  # still walled on its near side: keep the tilt, let it settle
+        # the plate turns from the catch to the creep in steps of creep_step a replan:
+        # turned at once it releases the object from the corner with ~130 mm/s
+        tilt = was + max(-c.creep_step, min(c.creep_step, toward - was))
+        return self._plan(pose, pit_intent(d, kg, CREEP, round(tilt, 4)), "centring",
+                          f"{dist:.0f} mm from the goal, plate {tilt:+.3f} rad", now, dist)
 
     def _recentre(self, pose: ObjectPose, now: float, dist: float, starting: bool,
                   ) -> Plan | None:
