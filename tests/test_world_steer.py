@@ -97,6 +97,21 @@ def test_a_cylinder_does_not_roll_along_its_axis() -> None:
     assert plan.update is not None and plan.update["delta"] == pytest.approx(math.pi / 2)
 
 
+def test_a_cylinders_goal_off_its_rolling_line_is_unreachable_before_it_moves() -> None:
+    # from (0, 0), rolling along x: (2, 2) is 480 mm along its axis, which no roll changes
+    s = steering(ROLL)
+    s.set_goal(ObjectGoal(tile=[2, 2]), 0.0)
+    plan = upd(s, pose(0, 0), 1.0)
+    assert plan.status.mode == "unreachable"
+    assert plan.status.reason == "it rolls only along x; the goal is 480 mm away along y"
+    assert plan.update == LEVEL
+    # within 60 mm of its rolling line: rolled along +x
+    s = steering(ROLL)
+    s.set_goal(ObjectGoal(pos=[480.0, 50.0]), 0.0)
+    plan = upd(s, pose(0, 0), 1.0)
+    assert plan.status.mode == "moving" and plan.update["delta"] == pytest.approx(0.0)
+
+
 def test_on_the_goal_tile_it_centres_then_holds_level() -> None:
     s = steering()
     s.set_goal(ObjectGoal(tile=[1, 1], id="g1"), 0.0)

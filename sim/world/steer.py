@@ -210,6 +210,15 @@ class Steering:
             return self._plan(pose, ("level",), "stuck", f"no {c.stuck_progress:g} mm closer in "
                               f"{c.stuck_time:g} s", now, dist)
         if self.motion == ROLL:
+            rolls = rolls_along(pose.quat)
+            along = abs(axis_errors(ex, ey, rolls)[1])
+            if along > c.axis_tol:
+                # a rolling object moves only across its axis, and no pattern turns it: a
+                # goal off its rolling line is said so before anything moves
+                self.axis = None
+                return self._plan(pose, ("level",), "unreachable",
+                                  f"it rolls only along {rolls}; the goal is {along:.0f} mm "
+                                  f"away along {'y' if rolls == 'x' else 'x'}", now, dist)
             parked = self._park(pose, now, dist)
             if parked is not None:
                 return parked
@@ -222,17 +231,8 @@ class Steering:
             self.axis = None
         if self.axis is None:
             self.axis = "x" if abs(ex) >= abs(ey) - 1.0 else "y"  # x first on a tie
-            if self.motion == ROLL:
-                # a rolling object moves only across its axis: along it there is nothing
-                # to do but say so
+            if self.motion == ROLL:  # its goal is on its rolling line (checked above)
                 self.axis = rolls_along(pose.quat)
-                if abs(ex if self.axis == "x" else ey) <= c.axis_tol:
-                    other = "y" if self.axis == "x" else "x"
-                    self.axis = None
-                    return self._plan(pose, ("level",), "unreachable",
-                                      f"it rolls only along {'y' if other == 'x' else 'x'}; "
-                                      f"the goal is {abs(ey if other == 'y' else ex):.0f} mm "
-                                      f"away along {other}", now, dist)
         if self.motion != ROLL:  # along a cylinder's axis its place is no matter
             lateral = self._recentre(pose, now, dist, starting=self.sent is None or
                                      self.sent[0] != self.motion)
