@@ -124,6 +124,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--object", default="disk", help="object kind (default disk)")
     ap.add_argument("--seeds", default="0-4", help="seeds, e.g. 0-4 or 1,3")
+    ap.add_argument("--yaw", type=float, default=None, metavar="DEG",
+                    help="the object's yaw at its start (degrees; a cylinder rolls across "
+                         "its axis, which is along y at 0)")
     ap.add_argument("--goal", default="2,2", help="goal tile I,J (default 2,2)")
     ap.add_argument("--redirect", default=None, metavar="I,J",
                     help="a second goal (see --redirect-at)")
@@ -141,7 +144,8 @@ def main() -> int:
     redirect = tuple(int(v) for v in args.redirect.split(",")) if args.redirect else None
     results = []
     for seed in seeds:
-        r = run(f"{args.object}@0,0", seed, goal, args.limit, redirect, args.fault,
+        place = f"{args.object}@0,0" + ("" if args.yaw is None else f":{args.yaw:g}")
+        r = run(place, seed, goal, args.limit, redirect, args.fault,
                 args.redirect_at)
         results.append(r)
         print(json.dumps({k: v for k, v in r.items() if k not in ("steer", "track")}),
