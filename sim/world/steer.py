@@ -233,16 +233,16 @@ class Steering:
             self.axis = "x" if abs(ex) >= abs(ey) - 1.0 else "y"  # x first on a tie
             if self.motion == ROLL:  # its goal is on its rolling line (checked above)
                 self.axis = rolls_along(pose.quat)
-        if self.motion != ROLL:  # along a cylinder's axis its place is no matter
-            lateral = self._recentre(pose, now, dist, starting=self.sent is None or
-                                     self.sent[0] != self.motion)
-            if lateral is not None:
-                return lateral
         if self.axis == "x":
             delta = 0.0 if ex > 0 else math.pi
         else:
             delta = math.pi / 2 if ey > 0 else -math.pi / 2
         want = (self.motion, delta)
+        if self.motion != ROLL:  # along a cylinder's axis its place is no matter
+            # a move in another direction (a turn, a redirect) starts afresh
+            lateral = self._recentre(pose, now, dist, starting=self.sent != want)
+            if lateral is not None:
+                return lateral
         return self._plan(pose, want, "moving", self.rejected or f"along "
                           f"{'+' if (ex if self.axis == 'x' else ey) > 0 else '-'}{self.axis}",
                           now, dist)
