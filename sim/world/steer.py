@@ -7,9 +7,9 @@ goal came last). From each pose the controller chooses
   kept until that error is within ``axis_tol`` (axis-aligned moves cross the material
   between two tiles; corners between four tiles are avoided);
 * the pattern: the rolling pattern B for an object that rolls (a cylinder; it moves only
-  across its axis, which the pose's orientation gives: a goal along its axis is reported
-  unreachable), the sliding 6-state cycle (the paper's Table III row for the array, e.g.
-  ``S100_240``) for the others;
+  across its axis, which the pose's orientation gives: a goal off that rolling line is
+  reported unreachable before anything moves), the sliding 6-state cycle (the paper's
+  Table III row for the array, e.g. ``S100_240``) for the others;
 * on the goal tile, a centring tilt: every tile tilted slightly towards the goal and,
   for a sliding object, shaken up and down (the paper's remedy for a stuck object:
   vibration), so the object creeps to the centre;

@@ -18,7 +18,9 @@ gap or, when there is a neighbour beyond, on past it. Three tilts of the same pi
   in the corner at the plate's near edge, even at an edge of the array;
 * stop: no tilt; the goal tile is level, walled on the side it came from;
 * creep: every tile tilted ``nudge_roll`` (just above the rolling resistance) towards the
-  goal's centre, so the object rolls there slowly.
+  goal's centre, so the object rolls there slowly. The tiles turn from the catch to it
+  by ``creep_step`` a replan: turned at once, the flattening corner releases the object
+  at over 100 mm/s, which a level plate does not stop.
 
 Along Δ the pattern's phase index is k = i cos Δ + j sin Δ: tiles with the goal's k form
 the bottom of the pit, those at k ± 1 its walls.
