@@ -7,9 +7,9 @@ goal came last). From each pose the controller chooses
   kept until that error is within ``axis_tol`` (axis-aligned moves cross the material
   between two tiles; corners between four tiles are avoided);
 * the pattern: the rolling pattern B for an object that rolls (a cylinder; it moves only
-  across its axis, which the pose's orientation gives: a goal along its axis is reported
-  unreachable), the sliding 6-state cycle (the paper's Table III row for the array, e.g.
-  ``S100_240``) for the others;
+  across its axis, which the pose's orientation gives: a goal off that rolling line is
+  reported unreachable before anything moves), the sliding 6-state cycle (the paper's
+  Table III row for the array, e.g. ``S100_240``) for the others;
 * on the goal tile, a centring tilt: every tile tilted slightly towards the goal and,
   for a sliding object, shaken up and down (the paper's remedy for a stuck object:
   vibration), so the object creeps to the centre;
@@ -93,6 +93,7 @@ class SteerConfig:
     catch_range: float = 165.0  # mm from the goal along the way it rolls: the last gap on
     catch_speed: float = 60.0  # mm/s: faster than this on the goal tile, catch it again
     calm_time: float = 2.0  # s slower than settle_speed before a caught object is crept on
+    creep_step: float = 0.01  # rad a replan: how fast the goal plate turns from the catch
     tile_timeout: float = 1.0  # s without a state from a tile: it is down
 
     def centre(self, index: tuple[int, int] | list[int]) -> tuple[float, float]:
@@ -209,6 +210,15 @@ class Steering:
             return self._plan(pose, ("level",), "stuck", f"no {c.stuck_progress:g} mm closer in "
                               f"{c.stuck_time:g} s", now, dist)
         if self.motion == ROLL:
+            rolls = rolls_along(pose.quat)
+            along = abs(axis_errors(ex, ey, rolls)[1])
+            if along > c.axis_tol:
+                # a rolling object moves only across its axis, and no pattern turns it: a
+                # goal off its rolling line is said so before anything moves
+                self.axis = None
+                return self._plan(pose, ("level",), "unreachable",
+                                  f"it rolls only along {rolls}; the goal is {along:.0f} mm "
+                                  f"away along {'y' if rolls == 'x' else 'x'}", now, dist)
             parked = self._park(pose, now, dist)
             if parked is not None:
                 return parked
@@ -221,17 +231,8 @@ class Steering:
             self.axis = None
         if self.axis is None:
             self.axis = "x" if abs(ex) >= abs(ey) - 1.0 else "y"  # x first on a tie
-            if self.motion == ROLL:
-                # a rolling object moves only across its axis: along it there is nothing
-                # to do but say so
+            if self.motion == ROLL:  # its goal is on its rolling line (checked above)
                 self.axis = rolls_along(pose.quat)
-                if abs(ex if self.axis == "x" else ey) <= c.axis_tol:
-                    other = "y" if self.axis == "x" else "x"
-                    self.axis = None
-                    return self._plan(pose, ("level",), "unreachable",
-                                      f"it rolls only along {'y' if other == 'x' else 'x'}; "
-                                      f"the goal is {abs(ey if other == 'y' else ex):.0f} mm "
-                                      f"away along {other}", now, dist)
         if self.axis == "x":
             delta = 0.0 if ex > 0 else math.pi
         else:
@@ -298,11 +299,19 @@ class Steering:
             # across its axis it is there; along it only a slide brings it closer
             return self._centre(pose, self.goal, now, dist, f"{dist:.0f} mm from the goal, "
                                 "along its axis", slide=True)
-        if speed > c.settle_speed:  # on a level plate it stops within ~3 mm per mm/s
-            return self._plan(pose, pit_intent(d, kg, STOP, 0.0), "centring",
-                              f"{dist:.0f} mm from the goal, settling", now, dist)
-        return self._plan(pose, pit_intent(d, kg, CREEP, creep_tilt(ahead, c.nudge_roll)),
-                          "centring", f"{dist:.0f} mm from the goal", now, dist)
+        was = self.sent[4] if self.sent is not None and self.sent[0] == "pit" else 0.0
+        toward = creep_tilt(ahead, c.nudge_roll)
+        if speed > c.settle_speed:
+            if was * toward > 0:  # it rolls to the centre: level (it stops within ~3 mm
+                # per mm/s)
+                return self._plan(pose, pit_intent(d, kg, STOP, 0.0), "centring",
+                                  f"{dist:.0f} mm from the goal, settling", now, dist)
+            toward = was  # still walled on its near side: keep the tilt, let it settle
+        # the plate turns from the catch to the creep in steps of creep_step a replan:
+        # turned at once it releases the object from the corner with ~130 mm/s
+        tilt = was + max(-c.creep_step, min(c.creep_step, toward - was))
+        return self._plan(pose, pit_intent(d, kg, CREEP, round(tilt, 4)), "centring",
+                          f"{dist:.0f} mm from the goal, plate {tilt:+.3f} rad", now, dist)
 
     def _recentre(self, pose: ObjectPose, now: float, dist: float, starting: bool,
                   ) -> Plan | None:
