@@ -17,14 +17,12 @@ the phase the offline trial starts at for the tile under the object.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from sim.world.steer_config import SteerConfig
 from sim.world.steer_roll import pit_update
 from tilenode.core.patterns import PRESETS, TWO_PI, StatesPattern
 from tilenode.wire.objects import ObjectPose
-
-if TYPE_CHECKING:
-    from sim.world.steer import SteerConfig
 
 ROLL, SLIDE = "roll", "slide"
 #: The update that levels every tile (B's frequencies, no amplitude: at r0, not tilted).

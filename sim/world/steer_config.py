@@ -1,0 +1,47 @@
+"""The steering's configuration (pure): the array's geometry, the patterns it uses and its
+thresholds, for :mod:`sim.world.steer`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SteerConfig:
+    """Array geometry (mm), the patterns and the thresholds (mm, s)."""
+
+    rows: int
+    cols: int
+    spacing: float = 240.0
+    edge: float = 150.0
+    roll_phi: float = 0.3265  # φ_max (rad) of the rolling pattern B (the paper's slack)
+    slide_preset: str = "S100_240"
+    hold_radius: float = 25.0
+    leave_radius: float = 40.0
+    axis_tol: float = 60.0
+    centre_zone: float = 70.0  # on the goal tile (|error| on both axes): centre it
+    settle_speed: float = 20.0  # mm/s: faster than this it settles on level tiles first
+    lateral_tol: float = 25.0  # mm off the line of travel before it is centred first
+    nudge_slide: float = 0.17  # rad: below the friction angle; the shaking lets it creep
+    nudge_roll: float = 0.015  # rad: just above the rolling resistance
+    shake_f: float = 5.0  # Hz of the centring shake (height oscillation)
+    shake_h: float = 5.0  # mm
+    stuck_time: float = 45.0
+    stuck_progress: float = 30.0
+    replan: float = 1.0  # s between two pattern changes
+    pit_depth: float = 25.0  # mm: a rolling object's goal tile lowered, its neighbours raised
+    catch_tilt: float = 0.12  # rad: the pit's tiles tilted up against the way it arrives
+    catch_range: float = 165.0  # mm from the goal along the way it rolls: the last gap on
+    catch_speed: float = 60.0  # mm/s: faster than this on the goal tile, catch it again
+    calm_time: float = 2.0  # s slower than settle_speed before a caught object is crept on
+    creep_step: float = 0.01  # rad a replan: how fast the goal plate turns from the catch
+    tile_timeout: float = 1.0  # s without a state from a tile: it is down
+
+    def centre(self, index: tuple[int, int] | list[int]) -> tuple[float, float]:
+        return (index[0] * self.spacing, index[1] * self.spacing)
+
+    def contains(self, x: float, y: float) -> bool:
+        """Whether (x, y) mm is on the array's footprint."""
+        half = self.edge / 2
+        return -half <= x <= (self.cols - 1) * self.spacing + half and \
+            -half <= y <= (self.rows - 1) * self.spacing + half
