@@ -30,10 +30,13 @@ def first(mon: Monitor, tid: int, after: float, pred) -> dict[str, Any] | None:
     return next((s for s in states(mon, tid) if s["mono"] >= after and pred(s)), None)
 
 
-def in_phase(mon: Monitor, tid: int, since_t: float) -> tuple[int, float]:
+def in_phase(mon: Monitor, tid: int, since_t: float,
+             excused: tuple[str, ...] = ()) -> tuple[int, float]:
     """(number of active states after array time ``since_t``, worst |cmd − formula|).
 
     Poses are compared as plate tilt vectors and r, so (δ, −φ, r) equals (δ + π, φ, r).
+    A state whose reason starts with one of ``excused`` may deviate (and is left out of
+    the worst error).
     """
     pat = Versioned.from_dict(mon.patterns[-1])
     st = [s for s in states(mon, tid) if s["t"] is not None and s["t"] > since_t
@@ -48,9 +51,11 @@ def in_phase(mon: Monitor, tid: int, since_t: float) -> tuple[int, float]:
     expect = pat.pattern.poses(np.array([s["t"] for s in st]), k)
     err = np.maximum(np.abs(tilt_vector(cmd) - tilt_vector(expect)).max(axis=-1),
                      np.abs(cmd[:, 2] - expect[:, 2]))
-    bad = [(s["t"], s["reason"]) for s, e in zip(st, err, strict=True) if e > 1e-6]
+    ok = np.array([not s["reason"].startswith(excused) if excused else True for s in st])
+    bad = [(s["t"], s["reason"]) for s, e, o in zip(st, err, ok, strict=True)
+           if e > 1e-6 and o]
     assert not bad, (tid, len(bad), bad[:3])
-    return len(st), float(err.max())
+    return len(st), float(err[ok].max()) if ok.any() else 0.0
 
 
 def wait_quiet(seconds: float) -> None:

@@ -215,10 +215,12 @@ def test_link_down_holds_the_tiles_behind_it_and_all_converge_after_rearm(
         assert reasons[1] == "coordinator clock lost", reasons
         assert reasons[2] in ("coordinator clock lost", "neighbour E lost"), reasons
     assert reasons[3] == "neighbour W lost", reasons
-    # tile 4 neighbours only tile 3, which is still there (holding): it carries on
+    # tile 4 neighbours only tile 3, which is still there (holding): it carries on, in phase
+    # except where its α guard slows it next to the held plate (where tile 3 stopped
+    # decides whether the pattern brings tile 4 that close to L)
     assert len(during) > 0.5 * RATE * (t_up - t_down), len(during)  # DROP: some are lost
     assert all(s["mode"] == "active" for s in during), _dump(mon)
-    n4, err4 = in_phase(mon, 4, during[0]["t"])
+    n4, err4 = in_phase(mon, 4, during[0]["t"], excused=("alpha near L on W",))
     assert err4 < 1e-6
     # the link returns: host a's tiles are seen again, still holding, until re-armed
     assert mon.wait_for(lambda m: all(
