@@ -6,10 +6,13 @@ pattern, then the preset is put with travel direction Δ (B with the paper's sla
 phased so the tile under the object starts where the offline trial starts). Reported: the
 time the object's centre passes the far edge of the last tile along Δ, having stayed within
 100 mm of the line along Δ through its start while over the array (None: it did not),
-where it ended, the worst L − α any tile reported (the α guard allows down to −tolerance)
-and the share of ticks in which a tile's α guard cut its step (``applied`` < 1).
+where it ended, how far along Δ it got while over the array (mm from tile (0, 0)'s
+centre) and when it was first over each tile (s after the put), the coordinator's answer
+if it refused the update, the worst L − α any tile reported (the α guard allows down to
+−tolerance) and the share of ticks in which a tile's α guard cut its step (``applied`` <
+1). ``--seed`` fixes the coordinator's epoch, so a run repeats exactly.
 
-    nice -n 19 python bench/world_travel.py --json out.json
+    nice -n 19 python bench/world_travel.py --json out.json [--case N ...]
 """
 
 from __future__ import annotations
@@ -29,38 +32,63 @@ from sim.world.layout import make_layout
 from sim.world.steer import START_LEAD
 from sim.world.virtual import VirtualWorld
 from tilenode.core.patterns import PRESETS, TWO_PI
-from tilenode.wire.messages import TileState, decode
+from tilenode.runtime.transport import Message
+from tilenode.wire.messages import PatternError, TileState, decode
 
 D, L = 240.0, 100.0
-CASES = [("cylinder@0,0", "B", 0.0), ("cylinder@0,0:90", "B", math.pi / 2),
-         ("cylinder@0,0:-45", "B", math.pi / 4), ("disk@0,0", "S100_240", 0.0),
-         ("disk@0,0", "S100_240", math.pi / 2), ("disk@0,0", "S100_240", math.pi / 4)]
+#: (object, preset, Δ rad, parameters put with the preset)
+CASES: list[tuple[str, str, float, dict]] = [
+    ("cylinder@0,0", "B", 0.0, {}), ("cylinder@0,0:90", "B", math.pi / 2, {}),
+    ("disk@0,0", "S100_240", 0.0, {}), ("disk@0,0", "S100_240", math.pi / 2, {}),
+    # the diagonal: the cylinder's axis across it (yaw +45°), B as along x; P_s scaled so
+    # that each x/y link has the 1D phase step (√2) or tile (1, 1) is one step after (0, 0)
+    ("cylinder@0,0:45", "B", math.pi / 4, {}),
+    ("cylinder@0,0:45", "B", math.pi / 4, {"p_s": math.pi / 2 * math.sqrt(2)}),
+    ("cylinder@0,0:45", "B", math.pi / 4, {"p_s": math.pi / 2 / math.sqrt(2)}),
+    # the 6-state row as is (refused), and with Φ_F below the largest the coordinator names
+    ("disk@0,0", "S100_240", math.pi / 4, {}),
+    ("disk@0,0", "S100_240", math.pi / 4, {"phi_f": 0.36}),
+]
 
 
-def update_for(preset: str, delta: float, t_start: float) -> dict:
+def update_for(preset: str, delta: float, t_start: float, extra: dict | None = None) -> dict:
+    """The pattern update for a case; ``extra`` parameters override the preset's."""
     if preset != "B":
-        return {"preset": preset, "delta": delta}
+        return {"preset": preset, "delta": delta, **(extra or {})}
     p = PRESETS["B"]
     phi = resolve_pattern("B", D, L, "slack")[1]["phi_max"]
     return {"preset": "B", "delta": delta, "phi_max": phi,
             "ph_s": math.remainder(-TWO_PI * p["f_s"] * t_start + p.get("ph_s", 0.0), TWO_PI),
-            "ph_h": math.remainder(-TWO_PI * p["f_h"] * t_start + p.get("ph_h", 0.0), TWO_PI)}
+            "ph_h": math.remainder(-TWO_PI * p["f_h"] * t_start + p.get("ph_h", 0.0), TWO_PI),
+            **(extra or {})}
 
 
-def run_case(obj: str, preset: str, delta: float, limit: float) -> dict:
+def run_case(obj: str, preset: str, delta: float, limit: float, extra: dict | None = None,
+             seed: int = 0) -> dict:
     name = obj.split("@")[0]
-    vw = VirtualWorld(make_layout("3x3", D, L, [obj]), tolerance=world_tolerance(D, L))
+    vw = VirtualWorld(make_layout("3x3", D, L, [obj]), tolerance=world_tolerance(D, L),
+                      seed=seed, jitter=0.0)
     states: list[TileState] = []
     vw.observe("dms/tile/*/state", lambda m: states.append(decode(TileState, m.payload)))
+    refused: list[dict | None] = [None]  # the coordinator's answer to a refused update
+
+    def on_error(m: Message) -> None:
+        e = decode(PatternError, m.payload)
+        refused[0] = {"message": e.message, "link": e.link, "lmin_mm": e.lmin,
+                      "material_mm": e.material, "best": e.best}
+
+    vw.observe("dms/pattern/error", on_error)
     vw.run(3.0)
     c0 = time.process_time()
     t0 = vw.latest(name).t
-    vw.put("dms/pattern/set", json.dumps(update_for(preset, delta, t0 + START_LEAD)).encode())
+    update = update_for(preset, delta, t0 + START_LEAD, extra)
+    vw.put("dms/pattern/set", json.dumps(update).encode())
     c, s = math.cos(delta), math.sin(delta)
     # the far edge of the last tile along Δ: its centre's projection plus the half footprint
     ks = [i * c + j * s for i, j in vw.layout.tiles.values()]
     far = max(ks) * D + 75.0 * (abs(c) + abs(s))
-    cut, ticks, across = [0], [0], [0.0]
+    cut, ticks, across, furthest = [0], [0], [0.0], [0.0]
+    reached: dict[str, float] = {}  # "i,j" → s after the put when first over that tile
 
     def each(w: VirtualWorld) -> bool:
         for a in w.agents.values():
@@ -69,6 +97,9 @@ def run_case(obj: str, preset: str, delta: float, limit: float) -> dict:
         p = w.latest(name)
         if p.over.kind != "off":  # how far off the line along Δ through its start
             across[0] = max(across[0], abs(-p.pos[0] * s + p.pos[1] * c))
+            furthest[0] = max(furthest[0], p.pos[0] * c + p.pos[1] * s)
+        if p.over.kind == "tile":
+            reached.setdefault("{},{}".format(*p.over.tiles[0]), round(p.t - t0, 2))
         return p.pos[0] * c + p.pos[1] * s > far
 
     vw.run(limit, each)
@@ -78,9 +109,11 @@ def run_case(obj: str, preset: str, delta: float, limit: float) -> dict:
     passed = p.t - t0 if along and across[0] < 100.0 else None
     margins = [st.margin for st in states if st.margin is not None and st.t is not None and
                st.t >= t0]
-    return {"object": obj, "preset": preset, "delta": round(delta, 4), "passed_s": passed,
+    return {"object": obj, "preset": preset, "delta": round(delta, 4), "params": extra or {},
+            "passed_s": passed,
             "end": [round(v, 1) for v in p.pos], "end_over": p.over.to_dict(),
-            "max_off_line_mm": round(across[0], 1), "world_unstable": vw.world.unstable,
+            "max_off_line_mm": round(across[0], 1), "furthest_along_mm": round(furthest[0], 1),
+            "tiles_reached_s": reached, "refused": refused[0], "world_unstable": vw.world.unstable,
             "min_margin_mm": min(margins) if margins else None,
             "tolerance_mm": vw.array.tolerance,
             "guard_cut_share": cut[0] / max(1, ticks[0]), "modes": sorted(set(vw.modes().values())),
@@ -91,10 +124,15 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--limit", type=float, default=40.0, help="s of virtual time per case")
     ap.add_argument("--json", default=None, metavar="FILE")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="the coordinator's epoch (the same seed gives the same run)")
+    ap.add_argument("--case", type=int, action="append", default=None,
+                    help=f"run only this case (0..{len(CASES) - 1}; repeatable)")
     args = ap.parse_args()
     out = []
-    for obj, preset, delta in CASES:
-        r = run_case(obj, preset, delta, args.limit)
+    for n in args.case if args.case is not None else range(len(CASES)):
+        obj, preset, delta, extra = CASES[n]
+        r = run_case(obj, preset, delta, args.limit, extra, args.seed)
         out.append(r)
         print(json.dumps(r), flush=True)
     if args.json:
