@@ -10,7 +10,8 @@ where it ended, how far along Δ it got while over the array (mm from tile (0, 0
 centre) and when it was first over each tile (s after the put), the coordinator's answer
 if it refused the update, the worst L − α any tile reported (the α guard allows down to
 −tolerance) and the share of ticks in which a tile's α guard cut its step (``applied`` <
-1). ``--seed`` fixes the coordinator's epoch, so a run repeats exactly.
+1). ``--seed`` fixes the coordinator's epoch and ``--jitter`` the object's start offset,
+so a run repeats exactly.
 
     nice -n 19 python bench/world_travel.py --json out.json [--case N ...]
 """
@@ -31,7 +32,7 @@ from sim.objects.runner import resolve_pattern
 from sim.world.layout import make_layout
 from sim.world.steer import START_LEAD
 from sim.world.virtual import VirtualWorld
-from tilenode.core.patterns import PRESETS, TWO_PI
+from tilenode.core.patterns import PAPER_PHI_CAP, PRESETS, TWO_PI
 from tilenode.runtime.transport import Message
 from tilenode.wire.messages import PatternError, TileState, decode
 
@@ -45,6 +46,10 @@ CASES: list[tuple[str, str, float, dict]] = [
     ("cylinder@0,0:45", "B", math.pi / 4, {}),
     ("cylinder@0,0:45", "B", math.pi / 4, {"p_s": math.pi / 2 * math.sqrt(2)}),
     ("cylinder@0,0:45", "B", math.pi / 4, {"p_s": math.pi / 2 / math.sqrt(2)}),
+    # ... and tilted to the paper's cap (the coordinator accepts it on the diagonal)
+    ("cylinder@0,0:45", "B", math.pi / 4, {"p_s": math.pi / 2 / math.sqrt(2), "phi_max": 0.40}),
+    ("cylinder@0,0:45", "B", math.pi / 4,
+     {"p_s": math.pi / 2 / math.sqrt(2), "phi_max": PAPER_PHI_CAP}),
     # the 6-state row as is (refused), and with Φ_F below the largest the coordinator names
     ("disk@0,0", "S100_240", math.pi / 4, {}),
     ("disk@0,0", "S100_240", math.pi / 4, {"phi_f": 0.36}),
@@ -64,10 +69,10 @@ def update_for(preset: str, delta: float, t_start: float, extra: dict | None = N
 
 
 def run_case(obj: str, preset: str, delta: float, limit: float, extra: dict | None = None,
-             seed: int = 0) -> dict:
+             seed: int = 0, jitter: float = 0.0) -> dict:
     name = obj.split("@")[0]
     vw = VirtualWorld(make_layout("3x3", D, L, [obj]), tolerance=world_tolerance(D, L),
-                      seed=seed, jitter=0.0)
+                      seed=seed, jitter=jitter)
     states: list[TileState] = []
     vw.observe("dms/tile/*/state", lambda m: states.append(decode(TileState, m.payload)))
     refused: list[dict | None] = [None]  # the coordinator's answer to a refused update
@@ -88,7 +93,10 @@ def run_case(obj: str, preset: str, delta: float, limit: float, extra: dict | No
     ks = [i * c + j * s for i, j in vw.layout.tiles.values()]
     far = max(ks) * D + 75.0 * (abs(c) + abs(s))
     cut, ticks, across, furthest = [0], [0], [0.0], [0.0]
-    reached: dict[str, float] = {}  # "i,j" → s after the put when first over that tile
+    # "i,j" → s after the put when first over that tile / the corner right of and above it
+    reached: dict[str, float] = {}
+    corners: dict[str, float] = {}
+    off_by: dict[str, float] = {}  # "i,j" → the most off the line (mm) until first over it
 
     def each(w: VirtualWorld) -> bool:
         for a in w.agents.values():
@@ -98,8 +106,11 @@ def run_case(obj: str, preset: str, delta: float, limit: float, extra: dict | No
         if p.over.kind != "off":  # how far off the line along Δ through its start
             across[0] = max(across[0], abs(-p.pos[0] * s + p.pos[1] * c))
             furthest[0] = max(furthest[0], p.pos[0] * c + p.pos[1] * s)
-        if p.over.kind == "tile":
-            reached.setdefault("{},{}".format(*p.over.tiles[0]), round(p.t - t0, 2))
+        if p.over.kind in ("tile", "corner"):
+            key = "{},{}".format(*min(p.over.tiles))
+            (reached if p.over.kind == "tile" else corners).setdefault(key, round(p.t - t0, 2))
+            if p.over.kind == "tile":
+                off_by.setdefault(key, round(across[0], 1))
         return p.pos[0] * c + p.pos[1] * s > far
 
     vw.run(limit, each)
@@ -113,7 +124,9 @@ def run_case(obj: str, preset: str, delta: float, limit: float, extra: dict | No
             "passed_s": passed,
             "end": [round(v, 1) for v in p.pos], "end_over": p.over.to_dict(),
             "max_off_line_mm": round(across[0], 1), "furthest_along_mm": round(furthest[0], 1),
-            "tiles_reached_s": reached, "refused": refused[0], "world_unstable": vw.world.unstable,
+            "tiles_reached_s": reached, "corners_reached_s": corners,
+            "off_line_until_mm": off_by, "refused": refused[0],
+            "world_unstable": vw.world.unstable,
             "min_margin_mm": min(margins) if margins else None,
             "tolerance_mm": vw.array.tolerance,
             "guard_cut_share": cut[0] / max(1, ticks[0]), "modes": sorted(set(vw.modes().values())),
@@ -125,14 +138,18 @@ def main() -> int:
     ap.add_argument("--limit", type=float, default=40.0, help="s of virtual time per case")
     ap.add_argument("--json", default=None, metavar="FILE")
     ap.add_argument("--seed", type=int, default=0,
-                    help="the coordinator's epoch (the same seed gives the same run)")
+                    help="the coordinator's epoch and the start jitter (the same seed gives "
+                    "the same run)")
+    ap.add_argument("--jitter", type=float, default=0.0,
+                    help="shift the object's start by up to ± this in x and y (mm)")
     ap.add_argument("--case", type=int, action="append", default=None,
                     help=f"run only this case (0..{len(CASES) - 1}; repeatable)")
     args = ap.parse_args()
     out = []
     for n in args.case if args.case is not None else range(len(CASES)):
         obj, preset, delta, extra = CASES[n]
-        r = run_case(obj, preset, delta, args.limit, extra, args.seed)
+        r = run_case(obj, preset, delta, args.limit, extra, args.seed, args.jitter)
+        r["seed"], r["jitter_mm"] = args.seed, args.jitter
         out.append(r)
         print(json.dumps(r), flush=True)
     if args.json:
