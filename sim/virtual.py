@@ -91,8 +91,9 @@ class RecordingBackend(SimBackend):
         super().hold()
 
 
-class _Coordinator:
-    """A :class:`CoordinatorNode` on the hub, stepped by the bus."""
+class HubCoordinator:
+    """A :class:`CoordinatorNode` on a memory hub, stepped by its owner (the virtual bus,
+    the virtual world): its puts, its queryables, its inputs."""
 
     def __init__(self, node: CoordinatorNode, transport: MemoryTransport) -> None:
         self.node, self.transport = node, transport
@@ -180,7 +181,7 @@ class VirtualBus:
         self.errors: list[dict[str, Any]] = []
         self.patterns: list[bytes] = []
         self.coordinator: CoordinatorNode | None = None
-        self._coord: _Coordinator | None = None
+        self._coord: HubCoordinator | None = None
         self._observer = self.hub.transport(OBSERVER)
         k = self.keys
         self._observer.subscribe(k.all_states, self._on_state)
@@ -253,7 +254,7 @@ class VirtualBus:
                                        else self.initial, self.keys.prefix)
         node = CoordinatorNode(settings, PatternBook(self.array, self.geometry, lead=self.lead),
                                self.now, epoch=self.rng.getrandbits(31))
-        self._coord = _Coordinator(node, self.hub.transport(COORDINATOR))
+        self._coord = HubCoordinator(node, self.hub.transport(COORDINATOR))
         begin = node.begin(self.now)
         if announce:
             self._coord.put(begin)

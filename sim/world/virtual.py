@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 
 from coordinator.book import PatternBook
-from coordinator.node import CoordinatorNode, CoordinatorSettings, Put
+from coordinator.node import CoordinatorNode, CoordinatorSettings
+from sim.virtual import HubCoordinator
 from sim.world.layout import WorldLayout
 from sim.world.service import World, WorldConfig
 from sim.world.steer import SteerConfig
@@ -32,42 +33,11 @@ from tilenode.hardware.backends.world import WorldBackend
 from tilenode.node.control import ControlConfig
 from tilenode.runtime.agent import Agent, AgentConfig
 from tilenode.runtime.memory import MemoryHub, MemoryTransport
-from tilenode.runtime.transport import Inbox, Message, Publisher
+from tilenode.runtime.transport import Message
 from tilenode.wire.keys import Keys
 from tilenode.wire.messages import ObjectPose, SteerStatus, decode
 
 DT = 0.01  # s: the tiles' tick and the world's
-
-
-class _CoordinatorDriver:
-    """A :class:`CoordinatorNode` on the hub: its puts, its queryables, its inputs."""
-
-    def __init__(self, node: CoordinatorNode, transport: MemoryTransport) -> None:
-        self.node, self.transport = node, transport
-        k = node.keys
-        self.inbox = Inbox()
-        self.pubs: dict[str, Publisher] = {key: transport.publisher(key) for key in (
-            k.clock, k.pattern, k.pattern_error, k.roster)}
-        transport.subscribe(k.pattern_set, self.inbox.push)
-        transport.watch_alive(f"{k.prefix}/tile/*/alive", self.inbox.push, history=True)
-        transport.serve(k.pattern, node.answer_pattern)
-        self.now = 0.0
-        transport.serve(k.clock_sync, lambda p: node.answer_sync(p, self.now))
-        transport.token(k.coordinator_alive)
-
-    def put(self, puts: list[Put]) -> None:
-        for p in puts:
-            self.pubs[p.key].put(p.payload)
-
-    def step(self, now: float) -> None:
-        self.now = now
-        self.transport.flush()
-        for msg in self.inbox.drain():
-            if msg.key.endswith("/alive"):
-                self.put(self.node.on_alive(msg.key, msg.kind, now))
-            else:
-                self.put(self.node.handle_set(msg.payload, now, msg.received))
-        self.put(self.node.poll(now))
 
 
 class VirtualWorld:
@@ -99,7 +69,7 @@ class VirtualWorld:
                                                          "h_max": 0.0}, k.prefix)
         self.coordinator = CoordinatorNode(settings, PatternBook(array), self.now,
                                            epoch=random.Random(seed).getrandbits(31))
-        self._coord = _CoordinatorDriver(self.coordinator, self.hub.transport("coordinator"))
+        self._coord = HubCoordinator(self.coordinator, self.hub.transport("coordinator"))
         self._coord.put(self.coordinator.begin(self.now))
         clock: Callable[[], float] = lambda: self.now  # noqa: E731
         self.world = World(WorldConfig(layout=layout, timestep=timestep), clock)
