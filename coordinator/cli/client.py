@@ -13,6 +13,7 @@ import argparse
 import asyncio
 import json
 import sys
+from collections.abc import Coroutine
 from typing import Any
 
 from tilenode.cli.common import CliError, run_cli
@@ -22,6 +23,15 @@ from tilenode.runtime.zsession import close_session, open_session, put_command
 from tilenode.wire import codec
 from tilenode.wire.keys import Keys
 
+
+def run_zenoh(coro: Coroutine[Any, Any, int]) -> int:
+    """``asyncio.run(coro)``; a Zenoh session that cannot be opened is one CLI error."""
+    try:
+        return asyncio.run(coro)
+    except Exception as e:
+        if type(e).__name__ == "ZError":
+            raise CliError(f"cannot reach Zenoh: {str(e).split(' at ')[0]}") from e
+        raise
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coordinator", description=__doc__.splitlines()[0])
@@ -213,12 +223,7 @@ def _run(args: argparse.Namespace) -> int:
         finally:
             await close_session(session)
 
-    try:
-        return asyncio.run(main())
-    except Exception as e:
-        if type(e).__name__ == "ZError":
-            raise CliError(f"cannot reach Zenoh: {str(e).split(' at ')[0]}") from e
-        raise
+    return run_zenoh(main())
 
 
 def main(argv: list[str] | None = None) -> int:

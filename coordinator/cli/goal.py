@@ -14,6 +14,7 @@ import secrets
 import sys
 from typing import Any
 
+from coordinator.cli.client import run_zenoh
 from tilenode.cli.common import CliError, run_cli
 from tilenode.runtime.zconfig import add_zenoh_args, options_from_args
 
@@ -96,12 +97,7 @@ def _run(args: argparse.Namespace) -> int:
     if not 0 < args.timeout <= 600:
         raise CliError(f"--timeout={args.timeout} is not allowed: 0 < timeout <= 600 s")
     payload = goal_payload(args)
-    try:
-        return asyncio.run(_goal(args, payload))
-    except Exception as e:
-        if type(e).__name__ == "ZError":
-            raise CliError(f"cannot reach Zenoh: {str(e).split(' at ')[0]}") from e
-        raise
+    return run_zenoh(_goal(args, payload))
 
 
 def main(argv: list[str] | None = None) -> int:
