@@ -4,18 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from sim.cli.world import add_layout_args
 from tilenode.cli.common import add_log_level
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("steer", help="closed-loop object steering: goals on "
                        "dms/object/<name>/goal, pattern changes through the coordinator")
-    p.add_argument("--grid", default="3x3", metavar="ROWSxCOLS",
-                   help="rows x columns (default %(default)s)")
-    p.add_argument("--spacing", type=float, default=240.0, metavar="MM",
-                   help="tile spacing D in mm (default 240)")
-    p.add_argument("--material", type=float, default=100.0, metavar="MM",
-                   help="material length L in mm (default 100)")
+    add_layout_args(p)
     p.add_argument("--hold-radius", type=float, default=25.0, metavar="MM",
                    help="level the array within this distance of the goal (default 25)")
     p.add_argument("--roll", action="append", default=None, metavar="NAME",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from sim.cli.world import add_layout_args
 from tilenode.cli.common import add_log_level
 
 
@@ -17,10 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--object", action="append", required=True, metavar="NAME:HSVLO-HSVHI",
                    help="an object and its colour, NAME:H,S,V-H,S,V[@Z_MM] in OpenCV's HSV "
                         "(H 0..179, S, V 0..255; repeatable)")
-    p.add_argument("--grid", default="3x3", metavar="ROWSxCOLS",
-                   help="rows x columns, for 'over' (default %(default)s)")
-    p.add_argument("--spacing", type=float, default=240.0, metavar="MM",
-                   help="tile spacing D in mm (default 240)")
+    add_layout_args(p, None, "rows x columns, for 'over'")
     p.add_argument("--rate", type=float, default=30.0, metavar="HZ",
                    help="frames per s: asked of a camera, paced for a file (default 30)")
     p.add_argument("--min-area", type=float, default=20.0, metavar="PX",

@@ -23,14 +23,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def add_world_args(p: argparse.ArgumentParser) -> None:
-    """The layout and physics flags (shared with ``sim spawn --world``)."""
+def add_layout_args(p: argparse.ArgumentParser, material: str | None = "",
+                    grid_help: str = "rows x columns") -> None:
+    """``--grid`` (default 3x3), ``--spacing`` and, unless ``material`` is None,
+    ``--material`` (its help extended by ``material``): the uniform layout flags of the
+    world, the steering and the tracker."""
     p.add_argument("--grid", default="3x3", metavar="ROWSxCOLS",
-                   help="rows x columns (default %(default)s)")
+                   help=grid_help + " (default %(default)s)")
     p.add_argument("--spacing", type=float, default=240.0, metavar="MM",
                    help="tile spacing D in mm (default 240)")
-    p.add_argument("--material", type=float, default=100.0, metavar="MM",
-                   help="material length L in mm (default 100; 0: no material)")
+    if material is not None:
+        p.add_argument("--material", type=float, default=100.0, metavar="MM",
+                       help=f"material length L in mm (default 100{material})")
+
+
+def add_world_args(p: argparse.ArgumentParser) -> None:
+    """The layout and physics flags (shared with ``sim spawn --world``)."""
+    add_layout_args(p, "; 0: no material")
     p.add_argument("--object", action="append", default=None, metavar="OBJECT@I,J[:YAW]",
                    help="an object on the centre of tile (I, J), yaw in degrees (repeatable; "
                         "objects: cylinder, disk, cube)")
