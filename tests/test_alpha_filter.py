@@ -398,13 +398,8 @@ def test_a_pattern_beyond_the_bounds_is_commanded_within_max_speed_and_max_accel
     assert (exact > 100) == rejoins  # on the pattern for a good part of every cycle
 
 
-@pytest.mark.timeout(120)
-def test_alpha_stays_within_l_of_a_neighbour_that_stops_commanding_while_its_legs_settle(
-        ) -> None:
-    """B at its limit: tile 1 dies just before α reaches L, its neighbour 2 brakes and
-    holds while tile 3 next to it runs on at the limit. Tile 2's legs still move after its
-    last command; it shares that command while they settle, so tile 3 keeps α ≤ L against
-    wherever tile 2's plate is (found by the stateful test)."""
+def _b_at_limit_before_peak(before: float) -> tuple[VirtualBus, InvariantChecker]:
+    """2 × 3 armed on B planned to its limit, stopped ``before`` s before α reaches L."""
     import test_virtual_stateful as machine
 
     bus = VirtualBus(SPEC, initial=machine.at_limit("B"), seed=1,
@@ -415,8 +410,21 @@ def test_alpha_stays_within_l_of_a_neighbour_that_stops_commanding_while_its_leg
     bus.run(150, chk)
     t_peak, period = machine.peak("B")
     node = bus.nodes[1]
-    assert bus.run_until(lambda b: (t_peak - node.sync.array_time(b.now)) % period < 0.15,
+    assert bus.run_until(lambda b: (t_peak - node.sync.array_time(b.now)) % period < before,
                          int(period * 100), chk)
+    return bus, chk
+
+
+@pytest.mark.timeout(120)
+def test_alpha_stays_within_l_of_a_neighbour_that_stops_commanding_while_its_legs_settle(
+        ) -> None:
+    """B at its limit: tile 1 dies just before α reaches L, its neighbour 2 brakes and
+    holds while tile 3 next to it runs on at the limit. Tile 2's legs still move after its
+    last command; it shares that command while they settle, so tile 3 keeps α ≤ L against
+    wherever tile 2's plate is (found by the stateful test)."""
+    import test_virtual_stateful as machine
+
+    bus, chk = _b_at_limit_before_peak(0.15)
     bus.run(8, chk)
     bus.kill_tile(1)
     bus.run(1, chk)
@@ -432,19 +440,7 @@ def test_alpha_stays_within_l_of_a_neighbour_whose_device_faults_at_the_limit(
     """B at its limit: tile 2's device is unplugged ``before_peak`` s before α reaches L.
     It stops commanding, but its motors run on to their last setpoint; tiles 1, 3 and 5 run
     on at the limit and must keep α ≤ L against wherever its plate is."""
-    import test_virtual_stateful as machine
-
-    bus = VirtualBus(SPEC, initial=machine.at_limit("B"), seed=1,
-                     motor=MotorConfig(substep=0.002))
-    chk = InvariantChecker()
-    bus.run(40, chk)
-    bus.arm()
-    bus.run(150, chk)
-    t_peak, period = machine.peak("B")
-    node = bus.nodes[1]
-    assert bus.run_until(
-        lambda b: (t_peak - node.sync.array_time(b.now)) % period < before_peak,
-        int(period * 100), chk)
+    bus, chk = _b_at_limit_before_peak(before_peak)
     bus.backends[2].inject("unplugged")
     bus.run(60, chk)
     assert bus.nodes[2].controller.mode == "fault" and chk.worst["alpha_cmd_excess"] > -0.2
