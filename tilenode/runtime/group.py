@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
 from typing import Any
 
 from tilenode.core.arrayspec import Index
@@ -96,6 +97,16 @@ class _LocalPub(Publisher):
         self._remote.undeclare()
 
 
+@dataclass(slots=True)
+class _SharedQuery:
+    """A network query shared by agents: when it was sent (network clock, s), the sinks
+    its replies go to, the replies so far."""
+
+    sent: float
+    sinks: list[Sink]
+    replies: list[Message] = field(default_factory=list)
+
+
 class _Fanout:
     """One network subscription per key expression, handed to every agent's sink."""
 
@@ -104,8 +115,7 @@ class _Fanout:
         # key expression → [subscription, ((sink, clock), ...)]: the tuple is replaced, never
         # changed, so a delivery on the network's thread never sees it half-way
         self._subs: dict[str, list[Any]] = {}
-        # key → [sent (network clock s), sinks, replies] of the last shared query
-        self._queries: dict[str, list[Any]] = {}
+        self._queries: dict[str, _SharedQuery] = {}  # key → the last shared query
         self._lock = threading.Lock()
 
     def add(self, key_expr: str, sink: Sink, clock: Callable[[], float]) -> Handle:
@@ -137,26 +147,27 @@ class _Fanout:
         now = self.network.clock()
         with self._lock:
             q = self._queries.get(key)
-            if q is not None and now - q[0] < SHARED_QUERY_INTERVAL:
-                if not q[2]:
-                    q[1].append(sink)  # in flight: its replies go to this agent as well
-                    return
-                replies = list(q[2])
-            else:
-                q = self._queries[key] = [now, [sink], []]
+            if q is None or now - q.sent >= SHARED_QUERY_INTERVAL:
+                q = self._queries[key] = _SharedQuery(now, [sink])
                 replies = None
+            elif not q.replies:
+                q.sinks.append(sink)  # in flight: its replies go to this agent as well
+                return
+            else:
+                replies = list(q.replies)
         if replies is not None:  # answered already: the same exchange
             for m in replies:
                 sink(m)
             return
+        self.network.query(key, lambda msg, q=q: self._deliver(q, msg), payload,
+                           timeout=timeout)
 
-        def deliver(msg: Message, q: list[Any] = q) -> None:
-            with self._lock:
-                q[2].append(msg)
-                sinks = tuple(q[1])
-            for s in sinks:
-                s(msg)
-        self.network.query(key, deliver, payload, timeout=timeout)
+    def _deliver(self, q: _SharedQuery, msg: Message) -> None:
+        with self._lock:
+            q.replies.append(msg)
+            sinks = tuple(q.sinks)
+        for s in sinks:
+            s(msg)
 
 
 class _FanoutHandle(Subscription):
