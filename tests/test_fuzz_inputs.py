@@ -22,7 +22,7 @@ import os
 
 import hypothesis.strategies as st
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 
 from sim.invariants import InvariantChecker
 from sim.virtual import VirtualBus
@@ -97,6 +97,8 @@ def coordinator():
 
 @_settings(1200)
 @given(payload=payloads)
+# a frequency so small that its rational approximation is 0 (once divided by zero)
+@example(payload=b"\x82\xa3f_s\xcb" + bytes(7) + b"\x01\xa3f_h\xcb" + bytes(8))
 def test_pattern_set_is_applied_or_rejected_cleanly(coordinator, payload: bytes) -> None:
     c = coordinator
     if c.book.active.version > 50:  # keep the pattern near the initial one

@@ -36,7 +36,9 @@ def test_sine_formula_and_first_tile_starts_level() -> None:
 
 
 @pytest.mark.parametrize(("freqs", "period"), [((0.25, 0.5), 4.0), ((0.25, 0.25), 4.0),
-                                               ((1.0, 0.3), 10.0), ((0.0, 2.0), 0.5)])
+                                               ((1.0, 0.3), 10.0), ((0.0, 2.0), 0.5),
+                                               ((5e-324, 0.0), pt.MAX_PERIOD),
+                                               ((1e-4, 1.0), pt.MAX_PERIOD)])
 def test_common_period(freqs: tuple[float, float], period: float) -> None:
     assert pt.common_period(list(freqs)) == pytest.approx(period)
 

@@ -37,10 +37,12 @@ def common_period(freqs: list[float], cap: float = MAX_PERIOD) -> float:
     """Shortest time (s) after which every oscillation with the given frequencies (Hz) repeats.
 
     Zero frequencies are ignored. Frequencies are treated as rationals
-    (denominator ≤ 1000); when the common period exceeds ``cap`` the cap is
-    returned.
+    (denominator ≤ 1000); when the common period exceeds ``cap``, or a positive
+    frequency rounds to zero (below 0.5 mHz), the cap is returned.
     """
     fr = [Fraction(f).limit_denominator(1000) for f in freqs if f > 0]
+    if any(f == 0 for f in fr):  # below 1/1000 Hz: slower than any cap we use
+        return cap
     if not fr:
         return 1.0
     # lcm of periods 1/f = 1 / gcd(f) for rationals: gcd(a/b, c/d) = gcd(a, c) / lcm(b, d)
