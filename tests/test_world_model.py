@@ -86,21 +86,71 @@ def test_cylinder_stays_put_on_a_level_still_array() -> None:
     assert not sim.unstable() and sim.stretch() < 0.1
 
 
-def test_corner_patches_fill_the_corners_no_higher_than_the_strips_around_them() -> None:
+def _corner_boundary(sim: WorldSim, lay, i: int, j: int) -> list[np.ndarray]:
+    m, d = sim.model, sim.data
+    return [np.array([d.site_xpos[m.site(n).id] * 1e3 for n in edge])
+            for edge in corner_holds(lay, i, j, sim.n_links)]
+
+
+@pytest.mark.parametrize("raised", [None, (1, 1)])
+def test_corner_patches_meet_the_strips_around_them_without_a_step(raised) -> None:
+    """Each corner's surface runs on from the four strips' side edges: along its border
+    it is at their heights (within 1 mm), inside it is the blend of them; with one tile
+    raised 20 mm, the corners next to it rise on that side."""
     lay = make_layout("3x3", 240, 100)
+    sim = WorldSim(lay, 0.004)
+    poses = np.tile(REST, (9, 1))
+    if raised is not None:
+        tid = next(t for t, idx in lay.tiles.items() if idx == raised)
+        poses[sorted(lay.tiles).index(tid), 2] = 90.0
+    sim.reset(poses)
+    sim.settle(0.3)
+    sim.place_corners()
+    m = sim.model
+    for c, (i, j) in enumerate((i, j) for j in range(2) for i in range(2)):
+        z = sim.corner_heights(c)
+        s_, n_, w_, e_ = _corner_boundary(sim, lay, i, j)
+        centre = np.array([(i + 0.5) * 240, (j + 0.5) * 240])
+        half = m.geom_size[m.body_geomadr[m.body(corner_name(i, j)).id]][0] * 1e3
+        assert half == pytest.approx(45.0 - 1.0)  # fills the 90 mm corner in plan
+        grid = np.linspace(-half, half, z.shape[0])
+        assert np.allclose(z[0], np.interp(centre[0] + grid, s_[:, 0], s_[:, 2]), atol=1.0)
+        assert np.allclose(z[-1], np.interp(centre[0] + grid, n_[:, 0], n_[:, 2]), atol=1.0)
+        assert np.allclose(z[:, 0], np.interp(centre[1] + grid, w_[:, 1], w_[:, 2]), atol=1.0)
+        assert np.allclose(z[:, -1], np.interp(centre[1] + grid, e_[:, 1], e_[:, 2]), atol=1.0)
+        steps = max(np.abs(np.diff(z, axis=0)).max(), np.abs(np.diff(z, axis=1)).max())
+        assert steps < 12.0  # mm between grid points 11 mm apart: no cliff inside
+        if raised is None:  # level tiles: a bowl below the strips' rest sag (19.4 mm)
+            assert z.min() == pytest.approx(70.0 - 2 * 20.6, abs=3.0)
+            assert z.max() == pytest.approx(70.0, abs=2.0)  # the plates' corners
+        else:  # (1, 1) up: its corner of each patch is the highest point
+            k = (0 if i == 1 else -1, 0 if j == 1 else -1)
+            assert z[k[1], k[0]] == pytest.approx(90.0, abs=2.0)
+            assert z[k[1], k[0]] == pytest.approx(z.max())
+
+
+def test_an_object_rests_on_a_corner_patch() -> None:
+    lay = make_layout("3x3", 240, 100, ["disk@0,0"])
     sim = WorldSim(lay, 0.004)
     sim.reset(np.tile(REST, (9, 1)))
     sim.settle(0.3)
-    m, d = sim.model, sim.data
-    for j in range(2):
-        for i in range(2):
-            pos = d.mocap_pos[m.body_mocapid[m.body(corner_name(i, j)).id]] * 1e3
-            sides = [d.site_xpos[m.site(n).id] * 1e3 for n in corner_holds(lay, i, j)]
-            assert pos[:2] == pytest.approx(((i + 0.5) * 240, (j + 0.5) * 240), abs=0.5)
-            assert pos[2] <= min(p[2] for p in sides) + 1e-6
-            assert pos[2] == pytest.approx(70.0 - 19.4, abs=2.0)  # the strips' rest sag
-    size = m.geom_size[m.body_geomadr[m.body(corner_name(0, 0)).id]] * 1e3
-    assert size[0] == pytest.approx(45.0 - 1.0)  # fills the 90 mm corner in plan
+    qa = sim._oq[0]
+    sim.data.qpos[qa:qa + 3] = np.array([120.0, 120.0, 80.0]) * 1e-3  # over corner (0, 0)
+    for _ in range(15):
+        sim.step(25)  # 0.1 s
+    pos = sim.objects_state()[0].pos
+    assert math.dist(pos[:2], (120.0, 120.0)) < 5.0
+    # a flat disk (Ø60 mm, 5 mm thick) rests on the bowl at the highest point of its rim,
+    # not through it on the floor
+    z = sim.corner_heights(0)
+    grid = np.linspace(-44.0, 44.0, z.shape[0])
+    rim = []
+    for a in np.linspace(0, 2 * math.pi, 32, endpoint=False):
+        x, y = 30.0 * math.cos(a), 30.0 * math.sin(a)
+        row = [np.interp(x, grid, z[r]) for r in range(z.shape[0])]
+        rim.append(np.interp(y, grid, row))
+    assert pos[2] == pytest.approx(max(rim) + 2.5, abs=3.0)
+    assert z.min() + 2.5 < pos[2] - 10.0 and not sim.unstable()
 
 
 @pytest.mark.parametrize(("phi", "ra", "rb"), [(0.0, 70, 70), (0.15, 70, 70), (-0.15, 70, 70),

@@ -17,8 +17,9 @@ SI units inside the XML (m, kg, s); the builder takes mm. Bodies:
   neighbour's facing edge by two ``connect`` equalities 2·``CLOSE`` mm apart (so the
   strip's end lies along that edge and takes up its roll).
 * ``c{i}_{j}``: the corner between tiles (i, j) and (i+1, j+1), where no strip reaches: a
-  kinematic square filling it in plan, kept level at the height of the lowest of the four
-  strips around it (see :func:`corner_xml`), so objects cannot fall through a corner.
+  kinematic height field filling it in plan, shaped as the surface spanned by the side
+  edges of the four strips around it (see :func:`corner_xml`): the sheet runs on across
+  the corner without a step, and objects cannot fall through it.
 * one free body per object, named as its placement (a cylinder's collision shape is
   ``CYLINDER_PARTS`` capsules end to end).
 
@@ -149,11 +150,17 @@ def strip_xml(layout: WorldLayout, name: str, a: tuple[int, int], axis: str, n: 
     twist_joint = (f'stiffness="{TWIST_STIFFNESS:.9g}" damping="{TWIST_DAMPING:.9g}" '
                    f'armature="1e-6"')
     feet = ((0, 0, -t / 2), (2 * centre[0], 2 * centre[1], -t / 2))
-    # where the corner patches on either side hang from: the side edges at mid-span
+    # the boundary of the corner patches on either side: both side edges at every joint
+    # between links, from plate a's edge (k = 0) to the neighbour's (k = n)
     side_pts = ((0, -half_plate, 0), (0, half_plate, 0)) if axis == "x" else \
         ((-half_plate, 0, 0), (half_plate, 0, 0))
-    sides = "".join(f'<site name="{name}_side{e}" pos="{_f(*p)}" size="0.002"/>'
-                    for e, p in enumerate(side_pts))
+
+    def sides(k: int, at: tuple[float, ...]) -> str:
+        return "".join(
+            f'<site name="{name}_side{e}_{k}" '
+            f'pos="{_f(*(a + b for a, b in zip(p, at, strict=True)))}" size="0.002"/>'
+            for e, p in enumerate(side_pts))
+
     opening = []
     for k in range(n):
         pos = first if k == 0 else step
@@ -170,7 +177,8 @@ def strip_xml(layout: WorldLayout, name: str, a: tuple[int, int], axis: str, n: 
             + "".join(f'<geom type="sphere" size="{t / 2:.9g}" pos="{_f(*p)}" mass="0" '
                       f'friction="{fr}" contype="2" conaffinity="0" group="3"/>'
                       for p in feet)
-            + (sides if k == n // 2 else ""))
+            + sides(k, (0, 0, 0))
+            + (sides(n, step) if k == n - 1 else ""))
     sites = "".join(f'<site name="{name}_end{e}" pos="{_f(*p)}" size="0.002"/>'
                     for e, p in enumerate(ends))
     return "".join(opening) + sites + "</body>" * n
@@ -215,35 +223,54 @@ def _actuators(layout: WorldLayout) -> str:
 
 #: Gap (mm) left between a corner patch and the strips around it (in plan).
 CRACK = 1.0
+#: Grid points along each side of a corner patch's height field.
+CORNER_GRID = 9
+#: Height range (mm) a corner patch can span above its lowest point, and the thickness
+#: (mm) of solid below that point (so nothing slips under a patch that moves up).
+CORNER_RANGE = 150.0
+CORNER_BASE = 5.0
 
 
-def corner_xml(layout: WorldLayout, i: int, j: int) -> str:
-    """The corner patch between tiles (i, j) and (i+1, j+1): a kinematic (mocap) level
-    square that fills the corner in plan; :class:`sim.world.physics.WorldSim` places it
-    every step at the height of the lowest of the side edges of the four strips around it
-    at their mid-span, so it rises and sags with them as the corner of a continuous sheet
-    does (its few grams of mass are left out)."""
+def corner_half(layout: WorldLayout) -> float:
+    """Half the side (mm) of a corner patch in plan: it fills the corner between the four
+    strips but for ``CRACK``."""
+    return max((layout.spacing - layout.edge) / 2 - CRACK, 1.0)
+
+
+def corner_xml(layout: WorldLayout, i: int, j: int) -> tuple[str, str]:
+    """The corner patch between tiles (i, j) and (i+1, j+1), as (asset, body): a kinematic
+    (mocap) height field of ``CORNER_GRID``² points that fills the corner in plan.
+    :class:`sim.world.physics.WorldSim` shapes it every step as the Coons surface spanned
+    by the side edges of the four strips around it, so the sheet is continuous from strip
+    to strip across the corner and rises, sags and tilts with them (its few grams of mass
+    are left out)."""
     w = layout.world
-    half = max((layout.spacing - layout.edge) / 2 - CRACK, 1.0) * MM
-    t = w.strip_thickness * MM
+    half = corner_half(layout) * MM
     cx, cy = (i + 0.5) * layout.spacing * MM, (j + 0.5) * layout.spacing * MM
     fr = _f(w.friction, 0.005, 0.0001)
-    return (f'<body name="{corner_name(i, j)}" mocap="true" pos="{_f(cx, cy, 0.05)}">'
-            f'<geom type="box" size="{_f(half, half, t / 2)}" pos="{_f(0, 0, -t / 2)}" '
-            f'friction="{fr}" contype="0" conaffinity="1" rgba=".2 .2 .2 1"/></body>')
+    name = corner_name(i, j)
+    asset = (f'<hfield name="{name}" nrow="{CORNER_GRID}" ncol="{CORNER_GRID}" '
+             f'size="{_f(half, half, CORNER_RANGE * MM, CORNER_BASE * MM)}"/>')
+    body = (f'<body name="{name}" mocap="true" pos="{_f(cx, cy, 0.05)}">'
+            f'<geom type="hfield" hfield="{name}" friction="{fr}" contype="0" '
+            f'conaffinity="1" rgba=".2 .2 .2 1"/></body>')
+    return asset, body
 
 
 def corner_name(i: int, j: int) -> str:
-    """Body name of the corner patch between tiles (i, j) and (i+1, j+1)."""
+    """Body (and height field) name of the corner patch between tiles (i, j) and
+    (i+1, j+1)."""
     return f"c{i}_{j}"
 
 
-def corner_holds(layout: WorldLayout, i: int, j: int) -> list[str]:
-    """Site names the corner patch (i, j) lies on: the facing side edges (at mid-span) of
-    the strips to its south, north, west and east."""
+def corner_holds(layout: WorldLayout, i: int, j: int, n: int) -> list[list[str]]:
+    """Site names of the corner patch (i, j)'s boundary, for strips of ``n`` links: the
+    facing side edges of the strips to its south and north (west to east) and to its west
+    and east (south to north), ``n + 1`` points each."""
     ids = {idx: tid for tid, idx in layout.tiles.items()}
-    return [f"{strip_name(ids[(i, j)], 'x')}_side1", f"{strip_name(ids[(i, j + 1)], 'x')}_side0",
-            f"{strip_name(ids[(i, j)], 'y')}_side1", f"{strip_name(ids[(i + 1, j)], 'y')}_side0"]
+    edges = [(strip_name(ids[(i, j)], "x"), 1), (strip_name(ids[(i, j + 1)], "x"), 0),
+             (strip_name(ids[(i, j)], "y"), 1), (strip_name(ids[(i + 1, j)], "y"), 0)]
+    return [[f"{s}_side{e}_{k}" for k in range(n + 1)] for s, e in edges]
 
 
 def strip_name(tid: int, axis: str) -> str:
@@ -273,9 +300,13 @@ def build_xml(layout: WorldLayout, timestep: float, segment: float = SEGMENT,
                            f'solimp="0.95 0.99 0.001"/>')
     plates = "".join(_plate_xml(layout, tid, idx, "".join(strips[tid]))
                      for tid, idx in layout.tiles.items())
+    assets = ""
     if n and corners:
-        plates += "".join(corner_xml(layout, i, j) for j in range(layout.rows - 1)
-                          for i in range(layout.cols - 1))
+        for j in range(layout.rows - 1):
+            for i in range(layout.cols - 1):
+                asset, body = corner_xml(layout, i, j)
+                assets += asset
+                plates += body
     fr = _f(w.friction, 0.005, 0.0001)
     extent = _f(max(1.0, (layout.cols + 1) * layout.spacing * MM),
                 max(1.0, (layout.rows + 1) * layout.spacing * MM), 0.1)
@@ -285,7 +316,8 @@ def build_xml(layout: WorldLayout, timestep: float, segment: float = SEGMENT,
         f'<option timestep="{timestep:.9g}" integrator="implicitfast" cone="pyramidal" '
         'solver="Newton" iterations="30" ls_iterations="10" gravity="0 0 -9.81">'
         '<flag multiccd="enable"/></option>'
-        '<worldbody>'
+        + (f"<asset>{assets}</asset>" if assets else "")
+        + '<worldbody>'
         f'<geom name="floor" type="plane" size="{extent}" contype="0" conaffinity="3" '
         f'friction="{fr}"/>'
         + plates + objects

@@ -7,6 +7,7 @@ mm in the array frame. ``mujoco`` is imported lazily (the ``objects`` extra).
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -17,10 +18,13 @@ from numpy.typing import NDArray
 from sim.objects import drive
 from sim.world.layout import WorldLayout
 from sim.world.model import (
+    CORNER_GRID,
+    CORNER_RANGE,
     MM,
     PLATE_JOINTS,
     SEGMENT,
     build_xml,
+    corner_half,
     corner_holds,
     corner_name,
     segments,
@@ -103,16 +107,31 @@ class WorldSim:
                           for ids_a, ids_b, ax in self._link_ids() for e in (0, 1)] \
             if self.n_links else []
         self._q_target = np.zeros((len(self.ids), 6))
-        # corner patches: mocap id and the four strip side sites each lies on
-        self._corners: list[tuple[int, list[int]]] = []
+        # corner patches: mocap id, height field, and the four strip side edges around each
+        self._corner_mocap = np.zeros(0, dtype=int)
+        self._corner_sites = np.zeros((0, 4, self.n_links + 1), dtype=int)
+        self._corner_hf: list[slice] = []
         if self.n_links and corners:
+            mocap, sites = [], []
             for j in range(layout.rows - 1):
                 for i in range(layout.cols - 1):
-                    body = m.body(corner_name(i, j))
-                    sites = [m.site(n).id for n in corner_holds(layout, i, j)]
-                    self._corners.append((int(m.body_mocapid[body.id]), sites))
-        self._corner_sites = np.array([c[1] for c in self._corners], dtype=int)
-        self._corner_mocap = np.array([c[0] for c in self._corners], dtype=int)
+                    name = corner_name(i, j)
+                    mocap.append(int(m.body_mocapid[m.body(name).id]))
+                    sites.append([[m.site(n).id for n in edge]
+                                  for edge in corner_holds(layout, i, j, self.n_links)])
+                    hf = m.hfield(name).id
+                    adr = int(m.hfield_adr[hf])
+                    self._corner_hf.append(slice(adr, adr + CORNER_GRID * CORNER_GRID))
+            self._corner_mocap = np.array(mocap, dtype=int)
+            self._corner_sites = np.array(sites, dtype=int)
+        # the height fields are declared one after another: one slice writes them all
+        self._corner_hf_all = slice(self._corner_hf[0].start, self._corner_hf[-1].stop) \
+            if self._corner_hf else slice(0, 0)
+        assert all(a.stop == b.start for a, b in itertools.pairwise(self._corner_hf))
+        g = np.linspace(0.0, 1.0, CORNER_GRID)
+        self._corner_u = g  # 0 at the patch's west (south) side, 1 at its east (north)
+        self._corner_grid = (g - 0.5) * 2 * corner_half(layout) * MM
+        self._corner_rows = np.arange(4 * len(self._corner_hf))[:, None]
 
     def _link_ids(self) -> list[tuple[int, int, str]]:
         by_index = {idx: tid for tid, idx in self.layout.tiles.items()}
@@ -180,16 +199,53 @@ class WorldSim:
         self._mj.mj_step(self.model, self.data)
 
     def place_corners(self) -> None:
-        """Put each corner patch level, as low as the lowest of the four strip sides
-        around it: never above a trough next to it (a loaded strip pulls a real sheet's
-        corner down with it), as a sheet's corner sags at least as far as its edges."""
-        if not self._corners:
+        """Shape each corner patch as the Coons surface of the four strip side edges
+        around it: heights blended from the south and north edges (by y) and the west and
+        east ones (by x), less the bilinear blend of the four corners, so the patch meets
+        every strip's side along its length and the plates' corners where they meet."""
+        if not self._corner_hf:
             return
-        d = self.data
-        p = d.site_xpos[self._corner_sites]  # (corners, 4: S N W E, 3)
-        pos = p.mean(axis=1)
-        pos[:, 2] = p[:, :, 2].min(axis=1)
-        d.mocap_pos[self._corner_mocap] = pos
+        d, m = self.data, self.model
+        p = d.site_xpos[self._corner_sites]  # (corners, 4 edges: S N W E, n + 1, 3)
+        centre = p[:, :2, [0, -1], :2].mean(axis=(1, 2))  # of the four plates' corners
+        # each edge's heights at the grid points along it: S, N by x; W, E by y
+        c = len(p)
+        along = np.concatenate([p[:, :2, :, 0], p[:, 2:, :, 1]], axis=1).reshape(4 * c, -1)
+        along = np.maximum.accumulate(along, axis=-1)  # (4c, n + 1)
+        zp = p[..., 2]
+        zf = zp.reshape(4 * c, -1)
+        q = (centre[:, [0, 0, 1, 1]].reshape(-1, 1) + self._corner_grid)  # (4c, G)
+        q = np.clip(q, along[:, :1], along[:, -1:])
+        k = np.sum(q[..., None] >= along[:, None, 1:-1], axis=-1)  # segment (4c, G)
+        rows = self._corner_rows[:4 * c]
+        x0, x1 = along[rows, k], along[rows, k + 1]
+        z0, z1 = zf[rows, k], zf[rows, k + 1]
+        dx = x1 - x0
+        t = (q - x0) / np.where(dx > 0, dx, 1.0)
+        h = (z0 + t * (z1 - z0)).reshape(c, 4, -1)  # (c, 4, G)
+        cs, cn, dw, de = h[:, 0], h[:, 1], h[:, 2], h[:, 3]
+        z00 = (zp[:, 0, 0] + zp[:, 2, 0]) / 2
+        z10 = (zp[:, 0, -1] + zp[:, 3, 0]) / 2
+        z01 = (zp[:, 1, 0] + zp[:, 2, -1]) / 2
+        z11 = (zp[:, 1, -1] + zp[:, 3, -1]) / 2
+        u = self._corner_u[None, None, :]  # along x (columns)
+        v = self._corner_u[None, :, None]  # along y (rows)
+        z = ((1 - v) * cs[:, None, :] + v * cn[:, None, :] + (1 - u) * dw[:, :, None]
+             + u * de[:, :, None]
+             - ((1 - u) * (1 - v) * z00[:, None, None] + u * (1 - v) * z10[:, None, None]
+                + (1 - u) * v * z01[:, None, None] + u * v * z11[:, None, None]))
+        low = z.min(axis=(1, 2))
+        d.mocap_pos[self._corner_mocap, :2] = centre
+        d.mocap_pos[self._corner_mocap, 2] = low
+        data = np.clip((z - low[:, None, None]) / (CORNER_RANGE * MM), 0.0, 1.0)
+        m.hfield_data[self._corner_hf_all] = data.ravel()
+
+    def corner_heights(self, c: int) -> Array:
+        """Heights (mm, array frame) of corner patch ``c``'s grid, rows along y."""
+        m, d = self.model, self.data
+        low = d.mocap_pos[self._corner_mocap[c], 2]
+        g = CORNER_GRID
+        return (low + m.hfield_data[self._corner_hf[c]].reshape(g, g) * CORNER_RANGE * MM) / MM
 
     def save_state(self) -> np.ndarray:
         """The full simulation state (to :meth:`restore_state` after an unstable step)."""
