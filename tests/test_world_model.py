@@ -105,7 +105,7 @@ def test_corner_patches_meet_the_strips_around_them_without_a_step(raised) -> No
         poses[sorted(lay.tiles).index(tid), 2] = 90.0
     sim.reset(poses)
     sim.settle(0.3)
-    sim.place_corners()
+    sim.place_corners(force=True)  # no object: only shaped when asked
     m = sim.model
     for c, (i, j) in enumerate((i, j) for j in range(2) for i in range(2)):
         z = sim.corner_heights(c)

@@ -34,6 +34,10 @@ from tilenode.analysis import kinematics as kin
 
 Array = NDArray[np.float64]
 
+#: Margin (mm) around an object's bounding sphere within which the corner patches near it
+#: are kept in shape (an object moves a few mm per tick).
+CORNER_MARGIN = 40.0
+
 
 def pose_to_joints(pose: Array) -> Array:
     """Plate joint values (..., 6): slides (m, base frame) and Z-Y-X hinge angles (rad)
@@ -132,6 +136,27 @@ class WorldSim:
         self._corner_u = g  # 0 at the patch's west (south) side, 1 at its east (north)
         self._corner_grid = (g - 0.5) * 2 * corner_half(layout) * MM
         self._corner_rows = np.arange(4 * len(self._corner_hf))[:, None]
+        # whether an object can touch a corner: any of its geoms' boxes (in plan) within
+        # CORNER_MARGIN of the patch; far from every object a patch is not reshaped
+        self._corner_xy = np.array([((i + 0.5) * layout.spacing * MM,
+                                     (j + 0.5) * layout.spacing * MM)
+                                    for j in range(layout.rows - 1)
+                                    for i in range(layout.cols - 1)]).reshape(-1, 2)
+        self._ogeoms = np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] in
+                                 set(self._obody)], dtype=int)
+        self._ogeom_box = m.geom_aabb[self._ogeoms].copy()  # local centre, half sizes (m)
+        self._corner_reach = (corner_half(layout) + CORNER_MARGIN) * MM
+        # the coordinate each edge is sampled by: x for S and N, y for W and E
+        self._corner_by_x = np.array([True, True, False, False])[None, :, None]
+        # Coons weights: rows of the grid along y (v), columns along x (u)
+        self._corner_uw = np.stack([1 - g, g])  # (2, G)
+        self._corner_vw = self._corner_uw.T.copy()  # (G, 2)
+        # the four corners' heights [v][u], each the mean of the two edge ends that meet
+        # there: (0,0) S start & W start, (0,1) S end & E start, (1,0) N start & W end,
+        # (1,1) N end & E end
+        n = self.n_links
+        self._cz_e1, self._cz_k1 = np.array([[0, 0], [1, 1]]), np.array([[0, n], [0, n]])
+        self._cz_e2, self._cz_k2 = np.array([[2, 3], [2, 3]]), np.array([[0, 0], [n, n]])
 
     def _link_ids(self) -> list[tuple[int, int, str]]:
         by_index = {idx: tid for tid, idx in self.layout.tiles.items()}
@@ -169,7 +194,7 @@ class WorldSim:
             d.qpos[qa:qa + 3] = np.array([bx + p.offset[0], by + p.offset[1], top + lift]) * MM
             d.qpos[qa + 3:qa + 7] = (math.cos(p.yaw / 2), 0.0, 0.0, math.sin(p.yaw / 2))
         mj.mj_forward(m, d)
-        self.place_corners()
+        self.place_corners(force=True)
 
     def settle(self, duration: float = 0.5) -> None:
         """Let the strips settle for ``duration`` s with the objects held where they are
@@ -198,47 +223,57 @@ class WorldSim:
         """One timestep, the corner patches left where they are (see :meth:`step`)."""
         self._mj.mj_step(self.model, self.data)
 
-    def place_corners(self) -> None:
+    def place_corners(self, force: bool = False) -> None:
         """Shape each corner patch as the Coons surface of the four strip side edges
         around it: heights blended from the south and north edges (by y) and the west and
         east ones (by x), less the bilinear blend of the four corners, so the patch meets
-        every strip's side along its length and the plates' corners where they meet."""
+        every strip's side along its length and the plates' corners where they meet.
+
+        Skipped (unless ``force``) while no object is within ``CORNER_MARGIN`` mm of any
+        corner's reach: the patches are then reshaped before anything can touch them."""
         if not self._corner_hf:
             return
         d, m = self.data, self.model
+        if not force and not self._near_corner():
+            return  # no object near any corner: what they look like touches nothing
         p = d.site_xpos[self._corner_sites]  # (corners, 4 edges: S N W E, n + 1, 3)
-        centre = p[:, :2, [0, -1], :2].mean(axis=(1, 2))  # of the four plates' corners
-        # each edge's heights at the grid points along it: S, N by x; W, E by y
         c = len(p)
-        along = np.concatenate([p[:, :2, :, 0], p[:, 2:, :, 1]], axis=1).reshape(4 * c, -1)
-        along = np.maximum.accumulate(along, axis=-1)  # (4c, n + 1)
+        centre = p[:, :2, ::self.n_links, :2].mean(axis=(1, 2))  # of the plates' corners
+        # each edge's heights at the grid points along it: S, N by x; W, E by y
+        along = np.maximum.accumulate(
+            np.where(self._corner_by_x, p[..., 0], p[..., 1]).reshape(4 * c, -1), axis=-1)
         zp = p[..., 2]
         zf = zp.reshape(4 * c, -1)
-        q = (centre[:, [0, 0, 1, 1]].reshape(-1, 1) + self._corner_grid)  # (4c, G)
-        q = np.clip(q, along[:, :1], along[:, -1:])
-        k = np.sum(q[..., None] >= along[:, None, 1:-1], axis=-1)  # segment (4c, G)
-        rows = self._corner_rows[:4 * c]
+        q = np.clip(centre.repeat(2, axis=1).reshape(-1, 1) + self._corner_grid,
+                    along[:, :1], along[:, -1:])  # (4c, G)
+        k = (q[..., None] >= along[:, None, 1:-1]).sum(axis=-1)  # segment (4c, G)
+        rows = self._corner_rows
         x0, x1 = along[rows, k], along[rows, k + 1]
-        z0, z1 = zf[rows, k], zf[rows, k + 1]
+        z0 = zf[rows, k]
         dx = x1 - x0
         t = (q - x0) / np.where(dx > 0, dx, 1.0)
-        h = (z0 + t * (z1 - z0)).reshape(c, 4, -1)  # (c, 4, G)
-        cs, cn, dw, de = h[:, 0], h[:, 1], h[:, 2], h[:, 3]
-        z00 = (zp[:, 0, 0] + zp[:, 2, 0]) / 2
-        z10 = (zp[:, 0, -1] + zp[:, 3, 0]) / 2
-        z01 = (zp[:, 1, 0] + zp[:, 2, -1]) / 2
-        z11 = (zp[:, 1, -1] + zp[:, 3, -1]) / 2
-        u = self._corner_u[None, None, :]  # along x (columns)
-        v = self._corner_u[None, :, None]  # along y (rows)
-        z = ((1 - v) * cs[:, None, :] + v * cn[:, None, :] + (1 - u) * dw[:, :, None]
-             + u * de[:, :, None]
-             - ((1 - u) * (1 - v) * z00[:, None, None] + u * (1 - v) * z10[:, None, None]
-                + (1 - u) * v * z01[:, None, None] + u * v * z11[:, None, None]))
+        h = (z0 + t * (zf[rows, k + 1] - z0)).reshape(c, 4, -1)  # (c, 4, G)
+        # Coons: (1-v)·S(u) + v·N(u) + (1-u)·W(v) + u·E(v) less the bilinear of the corners
+        corners = (zp[:, self._cz_e1, self._cz_k1] + zp[:, self._cz_e2, self._cz_k2]) / 2
+        uw, vw = self._corner_uw, self._corner_vw  # (2, G), (G, 2)
+        z = vw @ (h[:, :2] - corners @ uw) + h[:, 2:].transpose(0, 2, 1) @ uw
         low = z.min(axis=(1, 2))
-        d.mocap_pos[self._corner_mocap, :2] = centre
-        d.mocap_pos[self._corner_mocap, 2] = low
-        data = np.clip((z - low[:, None, None]) / (CORNER_RANGE * MM), 0.0, 1.0)
-        m.hfield_data[self._corner_hf_all] = data.ravel()
+        d.mocap_pos[self._corner_mocap] = np.column_stack([centre, low])
+        m.hfield_data[self._corner_hf_all] = np.clip(
+            (z - low[:, None, None]) * (1.0 / (CORNER_RANGE * MM)), 0.0, 1.0).ravel()
+
+    def _near_corner(self) -> bool:
+        """Whether any object's geom box (in plan) comes within ``CORNER_MARGIN`` mm of a
+        corner patch."""
+        if not len(self._ogeoms):
+            return False
+        d = self.data
+        rot = d.geom_xmat[self._ogeoms].reshape(-1, 3, 3)
+        box = self._ogeom_box
+        centre = d.geom_xpos[self._ogeoms, :2] + (rot[:, :2] @ box[:, :3, None])[..., 0]
+        half = (np.abs(rot[:, :2]) @ box[:, 3:, None])[..., 0]
+        gap = np.abs(centre[:, None] - self._corner_xy[None]) - half[:, None]
+        return bool((gap < self._corner_reach).all(axis=-1).any())
 
     def corner_heights(self, c: int) -> Array:
         """Heights (mm, array frame) of corner patch ``c``'s grid, rows along y."""
