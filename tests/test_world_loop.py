@@ -61,3 +61,18 @@ def test_a_killed_tile_under_the_object_holds_its_neighbours_and_the_object_is_s
     s = vw.steer.steering["disk"]
     assert s.mode == "stuck" and "tile (1,0) near the object is down" in s.reason
     assert vw.steer_log[-1].mode == "stuck"
+
+
+def test_a_strip_that_rings_is_stepped_fine_before_the_world_fails() -> None:
+    """The 6-state row carries the disk along −x as along +x (22.8 s over three tiles):
+    a strip going taut between two saturated plates rings, and the world steps it in
+    substeps (``rung``) instead of failing and restarting at rest with the disk back on
+    its first tile."""
+    vw = VirtualWorld(make_layout("1x3", 240, 100, ["disk@2,0"]), tolerance=TOL)
+    vw.run(3.0)
+    t0 = vw.latest("disk").t
+    vw.put("dms/pattern/set", json.dumps({"preset": "S100_240", "delta": math.pi}).encode())
+    vw.run(30.0, lambda w: w.latest("disk").pos[0] < -75.0)  # past (0, 0)'s far edge
+    p = vw.latest("disk")
+    assert p.pos[0] < -75.0 and p.t - t0 < 28.0
+    assert vw.world.unstable == 0 and vw.world.rung >= 1

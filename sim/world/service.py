@@ -39,6 +39,10 @@ log = logging.getLogger(__name__)
 
 #: After an unstable step the world steps at 1/FINE of its timestep for FINE_TICKS ticks.
 FINE, FINE_TICKS = 4, 200
+#: A strip closure gap (mm) above which the world steps fine before anything fails: the
+#: closures give 0.5–0.6 mm under the tiles' full force; a taut strip that starts to ring
+#: between two saturated plates grows past 1 mm a tenth of a second before MuJoCo fails.
+STRETCH_FINE = 1.0
 
 
 @dataclass(frozen=True)
@@ -91,6 +95,7 @@ class World:
         self.skipped = 0.0
         self.unstable = 0
         self._fine_until = 0  # ticks before this one run in substeps (after an instability)
+        self.rung = 0  # times a ringing strip (STRETCH_FINE) switched to substeps
         self.ticks = 0
         self.bad_messages = 0
         self._pubs: dict[str, Publisher] = {}
@@ -168,7 +173,9 @@ class World:
         When MuJoCo reports an unstable step (a taut strip between stiff plates; MuJoCo then
         resets its data), the tick is run again from the state before it in substeps of a
         quarter of the timestep, and so are the next ``FINE_TICKS`` ticks (counted in
-        :attr:`unstable`); only if that fails too is the world reset to rest.
+        :attr:`unstable`); only if that fails too is the world reset to rest. A strip that
+        rings (a closure gap above ``STRETCH_FINE``) switches to substeps before it fails
+        (counted in :attr:`rung`).
         """
         sim = self.sim
         c0 = time.process_time()
@@ -187,6 +194,11 @@ class World:
                             self.array_time(self.clock()))
                 self.reset()
                 q_end = self._q
+        elif not fine and sim.stretch() > STRETCH_FINE:
+            self.rung += 1
+            self._fine_until = self.ticks + FINE_TICKS
+            log.info("strip ringing (closure gap %.2f mm) at array time %.3f s: substeps",
+                     sim.stretch(), self.array_time(self.clock()))
         self._q = q_end
         self._step_cpu += time.process_time() - c0
         self.ticks += 1
