@@ -120,8 +120,15 @@ def test_corner_patches_meet_the_strips_around_them_without_a_step(raised) -> No
         assert np.allclose(z[:, -1], np.interp(centre[1] + grid, e_[:, 1], e_[:, 2]), atol=1.0)
         steps = max(np.abs(np.diff(z, axis=0)).max(), np.abs(np.diff(z, axis=1)).max())
         assert steps < 12.0  # mm between grid points 11 mm apart: no cliff inside
-        if raised is None:  # level tiles: a bowl below the strips' rest sag (19.4 mm)
-            assert z.min() == pytest.approx(70.0 - 2 * 20.6, abs=3.0)
+        # no diagonal longer than the material across the corner (L·√2 per plan length)
+        k = np.arange(len(z))
+        for diag in (z[k, k], z[k, k[::-1]]):
+            plan = math.sqrt(2) * 2 * half / (len(z) - 1)
+            length = np.sum(np.sqrt(plan ** 2 + np.diff(diag) ** 2))
+            assert length <= math.sqrt(2) * 2 * half * 100 / 90 + 0.5
+        if raised is None:  # level tiles: a shallow bowl, 7 mm below the strips' rest sag
+            assert z.min() == pytest.approx(41.4, abs=2.0)  # the Coons blend alone: 28.8
+            assert z[len(z) // 2, 0] - z.min() == pytest.approx(7.4, abs=2.0)
             assert z.max() == pytest.approx(70.0, abs=2.0)  # the plates' corners
         else:  # (1, 1) up: its corner of each patch is the highest point
             k = (0 if i == 1 else -1, 0 if j == 1 else -1)
@@ -150,7 +157,7 @@ def test_an_object_rests_on_a_corner_patch() -> None:
         row = [np.interp(x, grid, z[r]) for r in range(z.shape[0])]
         rim.append(np.interp(y, grid, row))
     assert pos[2] == pytest.approx(max(rim) + 2.5, abs=3.0)
-    assert z.min() + 2.5 < pos[2] - 10.0 and not sim.unstable()
+    assert pos[2] - 2.5 > z.min() + 2.0 and not sim.unstable()  # on its rim, not its middle
 
 
 @pytest.mark.parametrize(("phi", "ra", "rb"), [(0.0, 70, 70), (0.15, 70, 70), (-0.15, 70, 70),

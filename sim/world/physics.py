@@ -34,7 +34,11 @@ from tilenode.analysis import kinematics as kin
 
 Array = NDArray[np.float64]
 
-#: Margin (mm) around an object's bounding sphere within which the corner patches near it
+#: Most (mm) a corner patch's middle is lifted to keep its diagonals within the material.
+CORNER_LIFT = 60.0
+#: Newton steps towards that lift.
+LIFT_STEPS = 3
+#: Margin (mm) around an object's geoms (their boxes in plan) within which the corner patches
 #: are kept in shape (an object moves a few mm per tick).
 CORNER_MARGIN = 40.0
 
@@ -136,6 +140,23 @@ class WorldSim:
         self._corner_u = g  # 0 at the patch's west (south) side, 1 at its east (north)
         self._corner_grid = (g - 0.5) * 2 * corner_half(layout) * MM
         self._corner_rows = np.arange(4 * len(self._corner_hf))[:, None]
+        # the material across a corner: L along each side, so L·√2 along a diagonal (per
+        # plan length as between the plates' corners); a bump 0 on the border lifts the
+        # middle until both diagonals fit (at most CORNER_LIFT)
+        gap = layout.spacing - layout.edge
+        half = corner_half(layout) * MM
+        self._diag_step = math.sqrt(2) * 2 * half / (CORNER_GRID - 1)
+        self._diag_material = math.sqrt(2) * 2 * half * layout.material / gap
+        self._corner_bump = 16 * np.outer(g * (1 - g), g * (1 - g))  # 1 in the middle
+        self._bump_step = np.diff(np.diag(self._corner_bump))
+        # grid heights (G·G) → the steps along both diagonals (2·(G-1)), in one product
+        n_g = CORNER_GRID
+        self._diag_diff = np.zeros((n_g * n_g, 2 * (n_g - 1)))
+        for e, cols in enumerate((np.arange(n_g), n_g - 1 - np.arange(n_g))):
+            cells = np.arange(n_g) * n_g + cols
+            for i in range(n_g - 1):
+                self._diag_diff[cells[i + 1], e * (n_g - 1) + i] += 1.0
+                self._diag_diff[cells[i], e * (n_g - 1) + i] -= 1.0
         # whether an object can touch a corner: any of its geoms' boxes (in plan) within
         # CORNER_MARGIN of the patch; far from every object a patch is not reshaped
         self._corner_xy = np.array([((i + 0.5) * layout.spacing * MM,
@@ -257,10 +278,38 @@ class WorldSim:
         corners = (zp[:, self._cz_e1, self._cz_k1] + zp[:, self._cz_e2, self._cz_k2]) / 2
         uw, vw = self._corner_uw, self._corner_vw  # (2, G), (G, 2)
         z = vw @ (h[:, :2] - corners @ uw) + h[:, 2:].transpose(0, 2, 1) @ uw
+        z += self._corner_lift(z)[:, None, None] * self._corner_bump
         low = z.min(axis=(1, 2))
         d.mocap_pos[self._corner_mocap] = np.column_stack([centre, low])
         m.hfield_data[self._corner_hf_all] = np.clip(
             (z - low[:, None, None]) * (1.0 / (CORNER_RANGE * MM)), 0.0, 1.0).ravel()
+
+    def _corner_lift(self, z: Array) -> Array:
+        """How far (m) to lift each patch's middle (by :attr:`_corner_bump`, 0 on its
+        border) so that neither diagonal is longer than the material across the corner:
+        the blend of four sagging edges sags deeper than an inextensible sheet can.
+
+        A diagonal's length is convex in the lift, so Newton's steps from no lift approach
+        the lift that makes it fit from below (``LIFT_STEPS``)."""
+        dd = (z.reshape(len(z), -1) @ self._diag_diff).reshape(len(z), 2, -1)  # (c, 2, G-1)
+        db = self._bump_step  # (G-1,)
+        lift = np.zeros(dd.shape[:2])
+        for _ in range(LIFT_STEPS):
+            rise = dd + lift[..., None] * db
+            seg = np.sqrt(self._diag_step ** 2 + rise * rise)
+            over = seg.sum(-1) - self._diag_material
+            slope = (rise * db / seg).sum(-1)
+            curve = (self._diag_step ** 2 * db * db / seg ** 3).sum(-1)
+            # never past the shortest a diagonal can be (where its ends are already too far
+            # apart for the material): the lesser of the steps to the fit and to the least
+            step = np.where((over > 0) & (slope < 0),
+                            np.minimum(-over / np.minimum(slope, -1e-9), -slope / curve), 0.0)
+            lift = np.minimum(lift + step, CORNER_LIFT * MM)
+        # one lift for both diagonals: the one of theirs that leaves the lesser overlength
+        # (a twisted corner cannot fit both)
+        rise = dd[:, None] + lift[:, :, None, None] * db  # (c, candidate, diagonal, G-1)
+        over = np.sqrt(self._diag_step ** 2 + rise * rise).sum(-1).max(-1)  # (c, candidate)
+        return lift[np.arange(len(lift)), over.argmin(axis=1)]
 
     def _near_corner(self) -> bool:
         """Whether any object's geom box (in plan) comes within ``CORNER_MARGIN`` mm of a
