@@ -193,3 +193,29 @@ def test_pattern_b_carries_the_cylinder_across_a_2d_array_as_across_the_1d_row(
     along = res.end[0] * math.cos(delta) + res.end[1] * math.sin(delta)
     across = -res.end[0] * math.sin(delta) + res.end[1] * math.cos(delta)
     assert along > 2 * 240 + 75 and abs(across) < 10.0  # straight along Δ
+
+
+def test_a_corner_is_reshaped_before_an_object_reaches_it() -> None:
+    """Far from every object the patches are left as they are; once an object's box comes
+    within the margin they follow the strips again, before it can touch them."""
+    from sim.world.corners import CORNER_MARGIN
+
+    lay = make_layout("3x3", 240, 100, ["disk@0,0"])
+    sim = WorldSim(lay, 0.004)
+    sim.reset(np.tile(REST, (9, 1)))
+    sim.settle(0.3)
+    before = sim.corner_heights(0).copy()
+    tid = next(t for t, idx in lay.tiles.items() if idx == (1, 1))
+    q = pose_to_joints(np.array([0.0, 0.0, 90.0]))
+    targets = sim.plate_joints()
+    targets[sorted(lay.tiles).index(tid)] = q  # tile (1, 1) up 20 mm
+    sim.drive(targets, np.zeros_like(targets))
+    sim.step(round(0.5 / 0.004))
+    assert np.allclose(sim.corner_heights(0), before)  # the disk (Ø60) is 76 mm away
+    qa = sim._oq[0]
+    x = 120.0 - 44.0 - 30.0 - CORNER_MARGIN + 5.0  # its rim 5 mm inside the margin
+    sim.data.qpos[qa:qa + 3] = np.array([x, x, 75.0]) * 1e-3
+    sim.step(1)
+    after = sim.corner_heights(0)
+    assert after[-1, -1] == pytest.approx(90.0, abs=2.0)  # (1, 1)'s corner of the patch
+    assert after[-1, -1] - before[-1, -1] > 15.0

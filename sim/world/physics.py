@@ -7,7 +7,6 @@ mm in the array frame. ``mujoco`` is imported lazily (the ``objects`` extra).
 from __future__ import annotations
 
 import contextlib
-import itertools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -16,17 +15,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.objects import drive
+from sim.world.corners import CornerPatches
 from sim.world.layout import WorldLayout
 from sim.world.model import (
-    CORNER_GRID,
-    CORNER_RANGE,
     MM,
     PLATE_JOINTS,
     SEGMENT,
     build_xml,
-    corner_half,
-    corner_holds,
-    corner_name,
     segments,
     strip_name,
 )
@@ -34,13 +29,6 @@ from tilenode.analysis import kinematics as kin
 
 Array = NDArray[np.float64]
 
-#: Most (mm) a corner patch's middle is lifted to keep its diagonals within the material.
-CORNER_LIFT = 60.0
-#: Newton steps towards that lift.
-LIFT_STEPS = 3
-#: Margin (mm) around an object's geoms (their boxes in plan) within which the corner patches
-#: are kept in shape (an object moves a few mm per tick).
-CORNER_MARGIN = 40.0
 
 
 def pose_to_joints(pose: Array) -> Array:
@@ -115,69 +103,8 @@ class WorldSim:
                           for ids_a, ids_b, ax in self._link_ids() for e in (0, 1)] \
             if self.n_links else []
         self._q_target = np.zeros((len(self.ids), 6))
-        # corner patches: mocap id, height field, and the four strip side edges around each
-        self._corner_mocap = np.zeros(0, dtype=int)
-        self._corner_sites = np.zeros((0, 4, self.n_links + 1), dtype=int)
-        self._corner_hf: list[slice] = []
-        if self.n_links and corners:
-            mocap, sites = [], []
-            for j in range(layout.rows - 1):
-                for i in range(layout.cols - 1):
-                    name = corner_name(i, j)
-                    mocap.append(int(m.body_mocapid[m.body(name).id]))
-                    sites.append([[m.site(n).id for n in edge]
-                                  for edge in corner_holds(layout, i, j, self.n_links)])
-                    hf = m.hfield(name).id
-                    adr = int(m.hfield_adr[hf])
-                    self._corner_hf.append(slice(adr, adr + CORNER_GRID * CORNER_GRID))
-            self._corner_mocap = np.array(mocap, dtype=int)
-            self._corner_sites = np.array(sites, dtype=int)
-        # the height fields are declared one after another: one slice writes them all
-        self._corner_hf_all = slice(self._corner_hf[0].start, self._corner_hf[-1].stop) \
-            if self._corner_hf else slice(0, 0)
-        assert all(a.stop == b.start for a, b in itertools.pairwise(self._corner_hf))
-        g = np.linspace(0.0, 1.0, CORNER_GRID)
-        self._corner_u = g  # 0 at the patch's west (south) side, 1 at its east (north)
-        self._corner_grid = (g - 0.5) * 2 * corner_half(layout) * MM
-        self._corner_rows = np.arange(4 * len(self._corner_hf))[:, None]
-        # the material across a corner: L along each side, so L·√2 along a diagonal (per
-        # plan length as between the plates' corners); a bump 0 on the border lifts the
-        # middle until both diagonals fit (at most CORNER_LIFT)
-        gap = layout.spacing - layout.edge
-        half = corner_half(layout) * MM
-        self._diag_step = math.sqrt(2) * 2 * half / (CORNER_GRID - 1)
-        self._diag_material = math.sqrt(2) * 2 * half * layout.material / gap
-        self._corner_bump = 16 * np.outer(g * (1 - g), g * (1 - g))  # 1 in the middle
-        self._bump_step = np.diff(np.diag(self._corner_bump))
-        # grid heights (G·G) → the steps along both diagonals (2·(G-1)), in one product
-        n_g = CORNER_GRID
-        self._diag_diff = np.zeros((n_g * n_g, 2 * (n_g - 1)))
-        for e, cols in enumerate((np.arange(n_g), n_g - 1 - np.arange(n_g))):
-            cells = np.arange(n_g) * n_g + cols
-            for i in range(n_g - 1):
-                self._diag_diff[cells[i + 1], e * (n_g - 1) + i] += 1.0
-                self._diag_diff[cells[i], e * (n_g - 1) + i] -= 1.0
-        # whether an object can touch a corner: any of its geoms' boxes (in plan) within
-        # CORNER_MARGIN of the patch; far from every object a patch is not reshaped
-        self._corner_xy = np.array([((i + 0.5) * layout.spacing * MM,
-                                     (j + 0.5) * layout.spacing * MM)
-                                    for j in range(layout.rows - 1)
-                                    for i in range(layout.cols - 1)]).reshape(-1, 2)
-        self._ogeoms = np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] in
-                                 set(self._obody)], dtype=int)
-        self._ogeom_box = m.geom_aabb[self._ogeoms].copy()  # local centre, half sizes (m)
-        self._corner_reach = (corner_half(layout) + CORNER_MARGIN) * MM
-        # the coordinate each edge is sampled by: x for S and N, y for W and E
-        self._corner_by_x = np.array([True, True, False, False])[None, :, None]
-        # Coons weights: rows of the grid along y (v), columns along x (u)
-        self._corner_uw = np.stack([1 - g, g])  # (2, G)
-        self._corner_vw = self._corner_uw.T.copy()  # (G, 2)
-        # the four corners' heights [v][u], each the mean of the two edge ends that meet
-        # there: (0,0) S start & W start, (0,1) S end & E start, (1,0) N start & W end,
-        # (1,1) N end & E end
-        n = self.n_links
-        self._cz_e1, self._cz_k1 = np.array([[0, 0], [1, 1]]), np.array([[0, n], [0, n]])
-        self._cz_e2, self._cz_k2 = np.array([[2, 3], [2, 3]]), np.array([[0, 0], [n, n]])
+        self.corners = CornerPatches(layout, m, self.n_links, self._obody) \
+            if self.n_links and corners else None
 
     def _link_ids(self) -> list[tuple[int, int, str]]:
         by_index = {idx: tid for tid, idx in self.layout.tiles.items()}
@@ -245,91 +172,17 @@ class WorldSim:
         self._mj.mj_step(self.model, self.data)
 
     def place_corners(self, force: bool = False) -> None:
-        """Shape each corner patch as the Coons surface of the four strip side edges
-        around it: heights blended from the south and north edges (by y) and the west and
-        east ones (by x), less the bilinear blend of the four corners, so the patch meets
-        every strip's side along its length and the plates' corners where they meet.
-
-        Skipped (unless ``force``) while no object is within ``CORNER_MARGIN`` mm of any
-        corner's reach: the patches are then reshaped before anything can touch them."""
-        if not self._corner_hf:
-            return
-        d, m = self.data, self.model
-        if not force and not self._near_corner():
-            return  # no object near any corner: what they look like touches nothing
-        p = d.site_xpos[self._corner_sites]  # (corners, 4 edges: S N W E, n + 1, 3)
-        c = len(p)
-        centre = p[:, :2, ::self.n_links, :2].mean(axis=(1, 2))  # of the plates' corners
-        # each edge's heights at the grid points along it: S, N by x; W, E by y
-        along = np.maximum.accumulate(
-            np.where(self._corner_by_x, p[..., 0], p[..., 1]).reshape(4 * c, -1), axis=-1)
-        zp = p[..., 2]
-        zf = zp.reshape(4 * c, -1)
-        q = np.clip(centre.repeat(2, axis=1).reshape(-1, 1) + self._corner_grid,
-                    along[:, :1], along[:, -1:])  # (4c, G)
-        k = (q[..., None] >= along[:, None, 1:-1]).sum(axis=-1)  # segment (4c, G)
-        rows = self._corner_rows
-        x0, x1 = along[rows, k], along[rows, k + 1]
-        z0 = zf[rows, k]
-        dx = x1 - x0
-        t = (q - x0) / np.where(dx > 0, dx, 1.0)
-        h = (z0 + t * (zf[rows, k + 1] - z0)).reshape(c, 4, -1)  # (c, 4, G)
-        # Coons: (1-v)·S(u) + v·N(u) + (1-u)·W(v) + u·E(v) less the bilinear of the corners
-        corners = (zp[:, self._cz_e1, self._cz_k1] + zp[:, self._cz_e2, self._cz_k2]) / 2
-        uw, vw = self._corner_uw, self._corner_vw  # (2, G), (G, 2)
-        z = vw @ (h[:, :2] - corners @ uw) + h[:, 2:].transpose(0, 2, 1) @ uw
-        z += self._corner_lift(z)[:, None, None] * self._corner_bump
-        low = z.min(axis=(1, 2))
-        d.mocap_pos[self._corner_mocap] = np.column_stack([centre, low])
-        m.hfield_data[self._corner_hf_all] = np.clip(
-            (z - low[:, None, None]) * (1.0 / (CORNER_RANGE * MM)), 0.0, 1.0).ravel()
-
-    def _corner_lift(self, z: Array) -> Array:
-        """How far (m) to lift each patch's middle (by :attr:`_corner_bump`, 0 on its
-        border) so that neither diagonal is longer than the material across the corner:
-        the blend of four sagging edges sags deeper than an inextensible sheet can.
-
-        A diagonal's length is convex in the lift, so Newton's steps from no lift approach
-        the lift that makes it fit from below (``LIFT_STEPS``)."""
-        dd = (z.reshape(len(z), -1) @ self._diag_diff).reshape(len(z), 2, -1)  # (c, 2, G-1)
-        db = self._bump_step  # (G-1,)
-        lift = np.zeros(dd.shape[:2])
-        for _ in range(LIFT_STEPS):
-            rise = dd + lift[..., None] * db
-            seg = np.sqrt(self._diag_step ** 2 + rise * rise)
-            over = seg.sum(-1) - self._diag_material
-            slope = (rise * db / seg).sum(-1)
-            curve = (self._diag_step ** 2 * db * db / seg ** 3).sum(-1)
-            # never past the shortest a diagonal can be (where its ends are already too far
-            # apart for the material): the lesser of the steps to the fit and to the least
-            step = np.where((over > 0) & (slope < 0),
-                            np.minimum(-over / np.minimum(slope, -1e-9), -slope / curve), 0.0)
-            lift = np.minimum(lift + step, CORNER_LIFT * MM)
-        # one lift for both diagonals: the one of theirs that leaves the lesser overlength
-        # (a twisted corner cannot fit both)
-        rise = dd[:, None] + lift[:, :, None, None] * db  # (c, candidate, diagonal, G-1)
-        over = np.sqrt(self._diag_step ** 2 + rise * rise).sum(-1).max(-1)  # (c, candidate)
-        return lift[np.arange(len(lift)), over.argmin(axis=1)]
-
-    def _near_corner(self) -> bool:
-        """Whether any object's geom box (in plan) comes within ``CORNER_MARGIN`` mm of a
-        corner patch."""
-        if not len(self._ogeoms):
-            return False
-        d = self.data
-        rot = d.geom_xmat[self._ogeoms].reshape(-1, 3, 3)
-        box = self._ogeom_box
-        centre = d.geom_xpos[self._ogeoms, :2] + (rot[:, :2] @ box[:, :3, None])[..., 0]
-        half = (np.abs(rot[:, :2]) @ box[:, 3:, None])[..., 0]
-        gap = np.abs(centre[:, None] - self._corner_xy[None]) - half[:, None]
-        return bool((gap < self._corner_reach).all(axis=-1).any())
+        """Shape the corner patches to the strips around them (see
+        :meth:`sim.world.corners.CornerPatches.place`; skipped while no object is near a
+        corner, unless ``force``)."""
+        if self.corners is not None:
+            self.corners.place(self.model, self.data, force)
 
     def corner_heights(self, c: int) -> Array:
         """Heights (mm, array frame) of corner patch ``c``'s grid, rows along y."""
-        m, d = self.model, self.data
-        low = d.mocap_pos[self._corner_mocap[c], 2]
-        g = CORNER_GRID
-        return (low + m.hfield_data[self._corner_hf[c]].reshape(g, g) * CORNER_RANGE * MM) / MM
+        if self.corners is None:
+            raise ValueError("this world has no corner patches")
+        return self.corners.heights(self.model, self.data, c)
 
     def save_state(self) -> np.ndarray:
         """The full simulation state (to :meth:`restore_state` after an unstable step)."""
