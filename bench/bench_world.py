@@ -86,7 +86,7 @@ def one(grid: str, world: bool, duration: float, timestep: float) -> dict:
                 "skipped_s": statuses[-1].skipped - statuses[0].skipped,
                 "behind_ms_max": 1e3 * max(s.behind for s in statuses),
                 "timestep_s": timestep, "stretch_mm_max": max(s.stretch for s in statuses),
-                "unstable": statuses[-1].unstable}
+                "unstable": statuses[-1].unstable, "rung": statuses[-1].rung}
         return out
 
 

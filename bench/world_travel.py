@@ -126,7 +126,7 @@ def run_case(obj: str, preset: str, delta: float, limit: float, extra: dict | No
             "max_off_line_mm": round(across[0], 1), "furthest_along_mm": round(furthest[0], 1),
             "tiles_reached_s": reached, "corners_reached_s": corners,
             "off_line_until_mm": off_by, "refused": refused[0],
-            "world_unstable": vw.world.unstable,
+            "world_unstable": vw.world.unstable, "world_rung": vw.world.rung,
             "min_margin_mm": min(margins) if margins else None,
             "tolerance_mm": vw.array.tolerance,
             "guard_cut_share": cut[0] / max(1, ticks[0]), "modes": sorted(set(vw.modes().values())),

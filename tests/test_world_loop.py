@@ -76,3 +76,5 @@ def test_a_strip_that_rings_is_stepped_fine_before_the_world_fails() -> None:
     p = vw.latest("disk")
     assert p.pos[0] < -75.0 and p.t - t0 < 28.0
     assert vw.world.unstable == 0 and vw.world.rung >= 1
+    status = vw.world.status()
+    assert status.rung == vw.world.rung and status.unstable == 0  # what `dms/world/status` says

@@ -253,7 +253,7 @@ class World:
             cpu=(cpu - cpu0) / dw if dw > 0 else 0.0,
             behind=max(0.0, self.array_time(wall) - self.sim_time), skipped=self.skipped,
             timestep=self.config.timestep, tiles=self.drives.status(),
-            stretch=self.sim.stretch(), unstable=self.unstable)
+            stretch=self.sim.stretch(), unstable=self.unstable, rung=self.rung)
         return self.last_status
 
     def catch_up(self, now: float, max_ticks: int = 10) -> int:

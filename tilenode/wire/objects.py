@@ -117,6 +117,8 @@ class WorldStatus(Message, frozen=True, kw_only=True):
                                         "stopped) or idle (never commanded)")]
     stretch: Annotated[float, _d("worst strip closure gap (mm)")]
     unstable: Annotated[int, _d("times the simulation went unstable and was reset")] = 0
+    rung: Annotated[int, _d("times a ringing strip (closure gap over 1 mm) switched the "
+                            "world to quarter steps for 2 s")] = 0
 
 
 #: Steering states.
