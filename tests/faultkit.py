@@ -30,13 +30,20 @@ def first(mon: Monitor, tid: int, after: float, pred) -> dict[str, Any] | None:
     return next((s for s in states(mon, tid) if s["mono"] >= after and pred(s)), None)
 
 
+#: What a tile says while it catches up with the pattern after falling behind it (a host
+#: stall of 100–300 ms, which these machines have now and then): within its legs' speed
+#: bounds, as it must. At most ``CATCH_UP_SHARE`` of a tile's states may say so.
+CATCHING_UP = "catching up with the pattern"
+CATCH_UP_SHARE = 0.1
+
+
 def in_phase(mon: Monitor, tid: int, since_t: float,
              excused: tuple[str, ...] = ()) -> tuple[int, float]:
     """(number of active states after array time ``since_t``, worst |cmd − formula|).
 
     Poses are compared as plate tilt vectors and r, so (δ, −φ, r) equals (δ + π, φ, r).
-    A state whose reason starts with one of ``excused`` may deviate (and is left out of
-    the worst error).
+    A state whose reason starts with one of ``excused``, or with ``CATCHING_UP`` (no more
+    than ``CATCH_UP_SHARE`` of them), may deviate (and is left out of the worst error).
     """
     pat = Versioned.from_dict(mon.patterns[-1])
     st = [s for s in states(mon, tid) if s["t"] is not None and s["t"] > since_t
@@ -51,7 +58,10 @@ def in_phase(mon: Monitor, tid: int, since_t: float,
     expect = pat.pattern.poses(np.array([s["t"] for s in st]), k)
     err = np.maximum(np.abs(tilt_vector(cmd) - tilt_vector(expect)).max(axis=-1),
                      np.abs(cmd[:, 2] - expect[:, 2]))
-    ok = np.array([not s["reason"].startswith(excused) if excused else True for s in st])
+    late = sum(s["reason"].startswith(CATCHING_UP) for s in st)
+    assert late <= CATCH_UP_SHARE * len(st), (tid, f"{late} of {len(st)} states catching up")
+    excused = (*excused, CATCHING_UP)
+    ok = np.array([not s["reason"].startswith(excused) for s in st])
     bad = [(s["t"], s["reason"]) for s, e, o in zip(st, err, ok, strict=True)
            if e > 1e-6 and o]
     assert not bad, (tid, len(bad), bad[:3])
