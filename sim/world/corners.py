@@ -41,10 +41,11 @@ class CornerPatches:
 
     def __init__(self, layout: WorldLayout, m: Any, n_links: int, objects: list[int]) -> None:
         g_n = CORNER_GRID
-        mocap, sites, self._hf = [], [], []
+        mocap, sites, centres, self._hf = [], [], [], []
         for j in range(layout.rows - 1):
             for i in range(layout.cols - 1):
                 name = corner_name(i, j)
+                centres.append(((i + 0.5) * layout.spacing * MM, (j + 0.5) * layout.spacing * MM))
                 mocap.append(int(m.body_mocapid[m.body(name).id]))
                 sites.append([[m.site(n).id for n in edge]
                               for edge in corner_holds(layout, i, j, n_links)])
@@ -87,9 +88,7 @@ class CornerPatches:
                 self._diag_diff[cells[k + 1], e * (g_n - 1) + k] += 1.0
                 self._diag_diff[cells[k], e * (g_n - 1) + k] -= 1.0
         # whether an object can touch a corner: any of its geoms' boxes within the margin
-        self._xy = np.array([((i + 0.5) * layout.spacing * MM, (j + 0.5) * layout.spacing * MM)
-                             for j in range(layout.rows - 1)
-                             for i in range(layout.cols - 1)]).reshape(-1, 2)
+        self._xy = np.array(centres).reshape(-1, 2)  # each patch's nominal centre (m)
         bodies = set(objects)
         self._ogeoms = np.array([k for k in range(m.ngeom) if m.geom_bodyid[k] in bodies],
                                 dtype=int)

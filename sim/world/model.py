@@ -240,10 +240,9 @@ def corner_half(layout: WorldLayout) -> float:
 def corner_xml(layout: WorldLayout, i: int, j: int) -> tuple[str, str]:
     """The corner patch between tiles (i, j) and (i+1, j+1), as (asset, body): a kinematic
     (mocap) height field of ``CORNER_GRID``² points that fills the corner in plan.
-    :class:`sim.world.physics.WorldSim` shapes it every step as the Coons surface spanned
-    by the side edges of the four strips around it, so the sheet is continuous from strip
-    to strip across the corner and rises, sags and tilts with them (its few grams of mass
-    are left out)."""
+    :class:`sim.world.corners.CornerPatches` shapes it from the side edges of the four
+    strips around it, so the sheet is continuous from strip to strip across the corner and
+    rises, sags and tilts with them (its few grams of mass are left out)."""
     w = layout.world
     half = corner_half(layout) * MM
     cx, cy = (i + 0.5) * layout.spacing * MM, (j + 0.5) * layout.spacing * MM

@@ -30,7 +30,6 @@ from tilenode.analysis import kinematics as kin
 Array = NDArray[np.float64]
 
 
-
 def pose_to_joints(pose: Array) -> Array:
     """Plate joint values (..., 6): slides (m, base frame) and Z-Y-X hinge angles (rad)
     of plates at ``pose`` (..., 3)."""

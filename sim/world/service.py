@@ -194,11 +194,11 @@ class World:
                             self.array_time(self.clock()))
                 self.reset()
                 q_end = self._q
-        elif not fine and sim.stretch() > STRETCH_FINE:
+        elif not fine and (gap := sim.stretch()) > STRETCH_FINE:
             self.rung += 1
             self._fine_until = self.ticks + FINE_TICKS
             log.info("strip ringing (closure gap %.2f mm) at array time %.3f s: substeps",
-                     sim.stretch(), self.array_time(self.clock()))
+                     gap, self.array_time(self.clock()))
         self._q = q_end
         self._step_cpu += time.process_time() - c0
         self.ticks += 1

@@ -41,7 +41,7 @@ def common_period(freqs: list[float], cap: float = MAX_PERIOD) -> float:
     frequency rounds to zero (below 0.5 mHz), the cap is returned.
     """
     fr = [Fraction(f).limit_denominator(1000) for f in freqs if f > 0]
-    if any(f == 0 for f in fr):  # below 1/1000 Hz: slower than any cap we use
+    if any(f == 0 for f in fr):  # below 0.5 mHz: slower than any cap we use
         return cap
     if not fr:
         return 1.0
