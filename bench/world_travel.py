@@ -53,6 +53,9 @@ CASES: list[tuple[str, str, float, dict]] = [
     # the 6-state row as is (refused), and with Φ_F below the largest the coordinator names
     ("disk@0,0", "S100_240", math.pi / 4, {}),
     ("disk@0,0", "S100_240", math.pi / 4, {"phi_f": 0.36}),
+    # a rod (the cylinder at 300 mm) is long enough to bridge the corners it crosses
+    ("rod@0,0:45", "B", math.pi / 4, {"p_s": math.pi / 2 / math.sqrt(2)}),
+    ("rod@0,0:45", "B", math.pi / 4, {"p_s": math.pi / 2 / math.sqrt(2), "phi_max": 0.40}),
 ]
 
 

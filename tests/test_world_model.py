@@ -195,6 +195,19 @@ def test_pattern_b_carries_the_cylinder_across_a_2d_array_as_across_the_1d_row(
     assert along > 2 * 240 + 75 and abs(across) < 10.0  # straight along Δ
 
 
+def test_a_rod_rolls_along_the_diagonal_across_a_corner() -> None:
+    """Lying across the diagonal a 300 mm rod rests on the two plates beside a corner
+    (equal phase along Δ = π/4), so B carries it over the corner and on along the line."""
+    pat, _ = resolve_pattern("B", 240.0, 100.0, "slack")
+    diag = dataclasses.replace(pat, delta=math.pi / 4, p_s=pat.p_s / math.sqrt(2))
+    res = run_prescribed(make_layout("2x2", 240, 100, ["rod@0,0:45"]), diag, duration=12.0)
+    far = math.sqrt(2) * 240 + 75  # the far edge of tile (1, 1) along the diagonal (mm)
+    assert res.passed_at is not None and res.passed_at < 10.0
+    off = [abs(y - x) / math.sqrt(2) for x, y, _ in res.pos]
+    assert max(off) < 30.0  # mm off the diagonal, all the way
+    assert (res.end[0] + res.end[1]) / math.sqrt(2) > far
+
+
 def test_a_corner_is_reshaped_before_an_object_reaches_it() -> None:
     """Far from every object the patches are left as they are; once an object's box comes
     within the margin they follow the strips again, before it can touch them."""

@@ -21,7 +21,7 @@ MAX_CELLS = 5000
 def add_object_args(p: argparse.ArgumentParser) -> None:
     """``--object`` (preset or TOML file) and the flags that define or change an object."""
     g = p.add_argument_group("object (sizes mm, mass g)")
-    g.add_argument("--object", help="cylinder (default), disk, cube, or FILE.toml "
+    g.add_argument("--object", help="cylinder (default), rod, disk, cube, or FILE.toml "
                                     "(keys: name preset shape size_mm mass_g density_kg_m3 "
                                     "friction rolling_mm torsional_mm)")
     g.add_argument("--shape", help="user-defined shape: cylinder (axis across the row), disk, "

@@ -42,7 +42,7 @@ def add_world_args(p: argparse.ArgumentParser) -> None:
     add_layout_args(p, "; 0: no material")
     p.add_argument("--object", action="append", default=None, metavar="OBJECT@I,J[:YAW]",
                    help="an object on the centre of tile (I, J), yaw in degrees (repeatable; "
-                        "objects: cylinder, disk, cube)")
+                        "objects: cylinder, rod, disk, cube)")
     p.add_argument("--timestep", type=float, default=0.0025, metavar="S",
                    help="physics timestep in s, a whole fraction of 10 ms (default 0.0025)")
     p.add_argument("--segment", type=float, default=25.0, metavar="MM",

@@ -94,6 +94,9 @@ class ObjectSpec:
 OBJECTS: dict[str, ObjectSpec] = {
     "cylinder": ObjectSpec("cylinder", "cylinder", (40.0, 170.0), rolling=0.2, torsional=1.0,
                            condim=6),
+    # the cylinder's material and diameter, long enough that lying across a diagonal it
+    # bridges the corner between four tiles (its ends on two plates): see docs/world.md
+    "rod": ObjectSpec("rod", "cylinder", (40.0, 300.0), rolling=0.2, torsional=1.0, condim=6),
     "disk": ObjectSpec("disk", "disk", (60.0, 5.0)),
     "cube": ObjectSpec("cube", "cube", (40.0,)),
 }

@@ -15,6 +15,7 @@ import logging
 import time
 from collections.abc import Callable
 
+from sim.objects.specs import OBJECTS
 from sim.world.steer import ROLL, SLIDE, Plan, SteerConfig, Steering
 from tilenode.errors import ParamError
 from tilenode.runtime.transport import Inbox, Message, Transport
@@ -25,8 +26,10 @@ log = logging.getLogger(__name__)
 
 
 def default_motion(name: str) -> str:
-    """How an object of this name moves: cylinders roll, everything else slides."""
-    return ROLL if name.startswith("cylinder") else SLIDE
+    """How an object of this instance name moves (``rod2`` is the second ``rod``): a
+    preset whose shape is a cylinder rolls, everything else slides."""
+    spec = OBJECTS.get(name.rstrip("0123456789"))
+    return ROLL if spec is not None and spec.shape == "cylinder" else SLIDE
 
 
 class SteerService:
