@@ -256,3 +256,71 @@ def test_a_cylinder_in_the_last_gap_is_caught_in_the_goal_tiles_pit_then_crept_i
     plan = upd(s, moving(470.0, 0.0, 5.0), 19.6)
     assert plan.status.mode == "holding"
     assert s.sent == ("pit", 0.0, 2.0, "stop", 0.0)
+
+
+def yawed(deg: float) -> list[float]:
+    h = math.radians(deg) / 2
+    return [math.cos(h), 0.0, 0.0, math.sin(h)]
+
+
+@pytest.mark.parametrize(("deg", "heading"), [(0, 0.0), (90, math.pi / 2), (45, math.pi / 4),
+                                              (30, math.pi / 4), (20, 0.0), (-45, 0.75 * math.pi),
+                                              (180, 0.0)])
+def test_a_cylinders_rolling_line_is_snapped_to_an_axis_or_a_diagonal(deg, heading) -> None:
+    from sim.world.steer_roll import roll_heading
+
+    assert roll_heading(yawed(deg)) == pytest.approx(heading)
+
+
+def test_a_cylinder_across_the_diagonal_rolls_along_it_with_b_at_p_s_over_root_two() -> None:
+    s = steering(ROLL)
+    s.set_goal(ObjectGoal(tile=[2, 2]), 0.0)
+    p = pose(240.0, 240.0, t=37.3, quat=yawed(45))  # on tile (1, 1): k = √2 along Δ = π/4
+    plan = upd(s, p, 1.0)
+    u = plan.update
+    assert plan.status.mode == "moving" and "diagonal x = y" in plan.status.reason
+    assert u is not None and u["preset"] == "B" and u["delta"] == pytest.approx(math.pi / 4)
+    pat = merge(None, u)
+    b = PRESETS["B"]
+    assert pat.p_s == pytest.approx(b["p_s"] / math.sqrt(2))
+    # the tile under it starts where tile 0 starts offline (its k times the scaled P_s)
+    t0 = p.t + 0.5
+    assert math.sin(2 * math.pi * pat.f_s * t0 + pat.ph_s + math.sqrt(2) * pat.p_s) == \
+        pytest.approx(0.0, abs=1e-9)
+    # a goal off that line is said so; the other diagonal's goal is along its own line
+    s = steering(ROLL)
+    s.set_goal(ObjectGoal(tile=[2, 0]), 0.0)
+    plan = upd(s, pose(0, 0, quat=yawed(45)), 1.0)
+    assert plan.status.mode == "unreachable"
+    assert plan.status.reason == ("it rolls only along the diagonal x = y; the goal is 339 mm "
+                                  "off that line")
+    s = steering(ROLL)
+    s.set_goal(ObjectGoal(tile=[0, 2]), 0.0)
+    plan = upd(s, pose(480.0, 0.0, quat=yawed(-45)), 1.0)
+    assert plan.update is not None and plan.update["delta"] == pytest.approx(0.75 * math.pi)
+
+
+def test_a_pit_along_the_diagonal_slopes_down_to_the_goal_tile() -> None:
+    from sim.world.steer_roll import pit_update
+
+    k = math.sqrt(2)  # phase-index step between tiles (i, j) and (i + 1, j + 1)
+    pat = merge(None, pit_update(math.pi / 4, 2 * k, 0.0, 25.0))
+    r = {name: pat.formula(3.0, kk)[1] for name, kk in
+         (("goal", 2 * k), ("beside", 1.5 * k), ("before", k))}
+    assert r["goal"] == pytest.approx(45.0) and r["before"] == pytest.approx(95.0)  # mm
+    assert r["beside"] == pytest.approx(70.0)  # (2, 1) and (1, 2): half way
+
+
+def test_a_rolling_line_once_chosen_is_kept_while_the_cylinder_yaws_a_little() -> None:
+    from sim.world.steer_roll import roll_heading
+
+    assert roll_heading(yawed(25)) == pytest.approx(math.pi / 4)  # alone: the diagonal
+    assert roll_heading(yawed(25), keep=0.0) == 0.0  # rolling along x: still x
+    assert roll_heading(yawed(-25), keep=0.0) == 0.0
+    assert roll_heading(yawed(35), keep=0.0) == pytest.approx(math.pi / 4)  # turned: anew
+    s = steering(ROLL)
+    s.set_goal(ObjectGoal(tile=[2, 0]), 0.0)
+    assert upd(s, pose(0, 0), 1.0).update["delta"] == 0.0
+    s.last_change = -10.0
+    plan = upd(s, pose(100.0, 0.0, quat=yawed(25)), 2.0)
+    assert plan.status.mode == "moving" and plan.status.reason == "along +x"

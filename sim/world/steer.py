@@ -7,8 +7,9 @@ goal came last). From each pose the controller chooses
   kept until that error is within ``axis_tol`` (axis-aligned moves cross the material
   between two tiles; corners between four tiles are avoided);
 * the pattern: the rolling pattern B for an object that rolls (a cylinder; it moves only
-  across its axis, which the pose's orientation gives: a goal off that rolling line is
-  reported unreachable before anything moves), the sliding 6-state cycle (the paper's
+  across its axis, which the pose's orientation gives, snapped to a grid axis or a
+  diagonal: a goal off that rolling line is reported unreachable before anything moves;
+  along a diagonal B's P_s is scaled by 1/√2), the sliding 6-state cycle (the paper's
   Table III row for the array, e.g. ``S100_240``) for the others;
 * on the goal tile, a centring tilt: every tile tilted slightly towards the goal and,
   for a sliding object, shaken up and down (the paper's remedy for a stuck object:
@@ -47,17 +48,19 @@ from sim.world.steer_roll import (
     STOP,
     axis_errors,
     creep_tilt,
+    heading_name,
+    path_step,
     phase_index,
     pit_intent,
     roll_axis,
     roll_delta,
-    rolls_along,
+    roll_heading,
 )
 from tilenode.core.patterns import TWO_PI
 from tilenode.wire.objects import ObjectGoal, ObjectPose, SteerStatus
 
 __all__ = ["LEVEL", "ROLL", "SLIDE", "START_LEAD", "Intent", "Plan", "SteerConfig",
-           "Steering", "roll_axis", "rolls_along"]
+           "Steering", "roll_axis", "roll_heading"]
 
 #: Headings of the centring tilt are rounded to this (rad), so it is re-planned only when
 #: the direction to the goal really turns.
@@ -95,6 +98,7 @@ class Steering:
     rejected: str = ""
     unreachable: str = ""
     pit: tuple[float, float] | None = None  # a rolling object's last tile: (Δ rad, its k)
+    line: float | None = None  # a rolling object's line (rad, [0, π)), kept per goal
     slow_since: float | None = None  # since when it has been slower than settle_speed
     tiles: dict[tuple[int, int], tuple[str, float]] = field(default_factory=dict)
 
@@ -124,7 +128,7 @@ class Steering:
             if not c.contains(*target):
                 self.goal = None
                 return f"({target[0]:g}, {target[1]:g}) mm is off the array"
-        self.goal, self.axis, self.pit = target, None, None
+        self.goal, self.axis, self.pit, self.line = target, None, None, None
         self.best, self.best_at = math.inf, now
         self.mode = "moving"
         self.since = now
@@ -170,15 +174,17 @@ class Steering:
             return self._plan(pose, ("level",), "stuck", f"no {c.stuck_progress:g} mm closer in "
                               f"{c.stuck_time:g} s", now, dist)
         if self.motion == ROLL:
-            rolls = rolls_along(pose.quat)
-            along = abs(axis_errors(ex, ey, rolls)[1])
+            heading = self._heading(pose)
+            along = abs(axis_errors(ex, ey, heading)[1])
             if along > c.axis_tol:
                 # a rolling object moves only across its axis, and no pattern turns it: a
                 # goal off its rolling line is said so before anything moves
                 self.axis = None
+                name = heading_name(heading)
+                off = {"x": "away along y", "y": "away along x"}.get(name, "off that line")
                 return self._plan(pose, ("level",), "unreachable",
-                                  f"it rolls only along {rolls}; the goal is {along:.0f} mm "
-                                  f"away along {'y' if rolls == 'x' else 'x'}", now, dist)
+                                  f"it rolls only along {name}; the goal is {along:.0f} mm "
+                                  f"{off}", now, dist)
             parked = self._park(pose, now, dist)
             if parked is not None:
                 return parked
@@ -186,26 +192,37 @@ class Steering:
             # on the goal tile, off its centre: creep there down a slight, shaken tilt
             self.axis = None
             return self._centre(pose, self.goal, now, dist, f"{dist:.0f} mm from the goal")
-        if (self.axis == "x" and abs(ex) <= c.axis_tol) or \
-                (self.axis == "y" and abs(ey) <= c.axis_tol):
-            self.axis = None
-        if self.axis is None:
-            self.axis = "x" if abs(ex) >= abs(ey) - 1.0 else "y"  # x first on a tie
-            if self.motion == ROLL:  # its goal is on its rolling line (checked above)
-                self.axis = rolls_along(pose.quat)
-        if self.axis == "x":
-            delta = 0.0 if ex > 0 else math.pi
+        if self.motion == ROLL:  # its goal is on its rolling line (checked above)
+            heading = self._heading(pose)
+            ahead = axis_errors(ex, ey, heading)[0]
+            self.axis = heading_name(heading)
+            delta = roll_delta(heading, ahead)
+            way = f"along {'+' if ahead > 0 else '-'}{self.axis}" if len(self.axis) == 1 else \
+                f"along {self.axis}, Δ = {math.degrees(delta):.0f}°"
         else:
-            delta = math.pi / 2 if ey > 0 else -math.pi / 2
+            if (self.axis == "x" and abs(ex) <= c.axis_tol) or \
+                    (self.axis == "y" and abs(ey) <= c.axis_tol):
+                self.axis = None
+            if self.axis is None:
+                self.axis = "x" if abs(ex) >= abs(ey) - 1.0 else "y"  # x first on a tie
+            if self.axis == "x":
+                delta = 0.0 if ex > 0 else math.pi
+            else:
+                delta = math.pi / 2 if ey > 0 else -math.pi / 2
+            way = f"along {'+' if (ex if self.axis == 'x' else ey) > 0 else '-'}{self.axis}"
         want = (self.motion, delta)
         if self.motion != ROLL:  # along a cylinder's axis its place is no matter
             # a move in another direction (a turn, a redirect) starts afresh
             lateral = self._recentre(pose, now, dist, starting=self.sent != want)
             if lateral is not None:
                 return lateral
-        return self._plan(pose, want, "moving", self.rejected or f"along "
-                          f"{'+' if (ex if self.axis == 'x' else ey) > 0 else '-'}{self.axis}",
-                          now, dist)
+        return self._plan(pose, want, "moving", self.rejected or way, now, dist)
+
+    def _heading(self, pose: ObjectPose) -> float:
+        """The line (rad) a rolling object rolls along: snapped from its orientation,
+        then kept while it stays near (:func:`~sim.world.steer_roll.roll_heading`)."""
+        self.line = roll_heading(pose.quat, self.line)
+        return self.line
 
     def _stop_intent(self, pose: ObjectPose) -> Intent:
         """Where the array rests while it holds: level, or a rolling object's pit, level."""
@@ -220,9 +237,10 @@ class Steering:
         if self.pit is None:
             assert self.goal is not None
             c = self.config
-            axis = rolls_along(pose.quat)
-            er = axis_errors(self.goal[0] - pose.pos[0], self.goal[1] - pose.pos[1], axis)[0]
-            d = roll_delta(axis, er)
+            heading = self._heading(pose)
+            er = axis_errors(self.goal[0] - pose.pos[0], self.goal[1] - pose.pos[1],
+                             heading)[0]
+            d = roll_delta(heading, er)
             gi = min(max(round(self.goal[0] / c.spacing), 0), c.cols - 1)
             gj = min(max(round(self.goal[1] / c.spacing), 0), c.rows - 1)
             self.pit = (d, phase_index((gi, gj), d))
@@ -230,14 +248,17 @@ class Steering:
 
     def _park(self, pose: ObjectPose, now: float, dist: float) -> Plan | None:
         """A rolling object on its last stretch (from the gap before the goal tile along the
-        way it rolls, the error along its axis within ``axis_tol``): catch it in the goal
-        tile's pit, then creep it to the centre (steer_roll). None: not there yet."""
+        way it rolls, along a diagonal once over the goal plate; the error along its axis
+        within ``axis_tol``): catch it in the goal tile's pit, then creep it to the centre
+        (steer_roll). None: not there yet."""
         c = self.config
         assert self.goal is not None
-        axis = rolls_along(pose.quat)
         ex, ey = self.goal[0] - pose.pos[0], self.goal[1] - pose.pos[1]
-        er, ea = axis_errors(ex, ey, axis)
-        if abs(ea) > c.axis_tol or abs(er) > c.catch_range:
+        heading = self._heading(pose)
+        er, ea = axis_errors(ex, ey, heading)
+        step = path_step(heading)
+        if abs(ea) > c.axis_tol or abs(er) > (c.catch_range if step == 1.0 else
+                                              c.catch_range_diagonal):
             return None
         self.axis = None
         d, kg = self._pit(pose)
@@ -245,8 +266,10 @@ class Steering:
         speed = math.hypot(pose.vel[0], pose.vel[1])
         caught = self.sent is not None and self.sent[0] == "pit" and self.sent[3] == CATCH
         calm = self.slow_since is not None and now - self.slow_since >= c.calm_time
-        # the catch leaves it in the corner at the goal plate's near edge (≈ 75 mm out)
-        near = abs(er) <= c.edge / 2 + 15.0
+        # the catch leaves it in the corner at the goal plate's near edge (≈ 75 mm out);
+        # along a diagonal it may roll back as far as the corner between four tiles before
+        # the goal plate (D/√2 out), its ends on the two plates beside the path
+        near = abs(er) <= (c.edge / 2 if step == 1.0 else c.spacing * step / 2) + 15.0
         if not near or speed > 2.5 * c.catch_speed or (caught and (not calm or
                                                                  speed > c.catch_speed)):
             # arriving (or rolling fast): every tile tilted up the way it came, so it stops
@@ -307,8 +330,9 @@ class Steering:
             return self._plan(pose, self._stop_intent(pose), "centring", reason + ", settling",
                               now, dist)
         if slide and self.motion == ROLL:  # exactly along its axis: no tilt to roll it
-            heading = (math.pi / 2 if ey > 0 else -math.pi / 2) \
-                if rolls_along(pose.quat) == "x" else (0.0 if ex > 0 else math.pi)
+            across = self._heading(pose)
+            heading = math.remainder(across + math.copysign(math.pi / 2, axis_errors(
+                ex, ey, across)[1]), TWO_PI)
         else:
             heading = math.atan2(ey, ex)
             if creeping and abs(math.remainder(heading - self.sent[1], TWO_PI)) < NUDGE_KEEP:

@@ -32,6 +32,9 @@ class SteerConfig:
     pit_depth: float = 25.0  # mm: a rolling object's goal tile lowered, its neighbours raised
     catch_tilt: float = 0.12  # rad: the pit's tiles tilted up against the way it arrives
     catch_range: float = 165.0  # mm from the goal along the way it rolls: the last gap on
+    # along a diagonal: only once over the goal plate (caught in the corner before it, its
+    # ends on the two plates beside the path, it rolls back from the goal; 110 mm: 4 of 5)
+    catch_range_diagonal: float = 60.0
     catch_speed: float = 60.0  # mm/s: faster than this on the goal tile, catch it again
     calm_time: float = 2.0  # s slower than settle_speed before a caught object is crept on
     creep_step: float = 0.01  # rad a replan: how fast the goal plate turns from the catch

@@ -4,8 +4,8 @@ An intent is what the steering wants the array to do, in a form that compares eq
 nothing changed (so an unchanged intent is not put again):
 
 * ``("level",)``: every tile level at r0;
-* ``("roll", Δ)`` / ``("slide", Δ)``: a move along Δ (rad) with the rolling pattern B or
-  the sliding 6-state cycle;
+* ``("roll", Δ)`` / ``("slide", Δ)``: a move along Δ (rad) with the rolling pattern B (P_s
+  scaled by 1/√2 along a diagonal) or the sliding 6-state cycle;
 * ``("nudge", heading, slide)``: the centring tilt towards ``heading`` (rad), shaken when
   ``slide``;
 * ``("pit", Δ, k, role, tilt)``: a rolling object's last tile (:mod:`sim.world.steer_roll`).
@@ -20,7 +20,7 @@ import math
 from typing import Any
 
 from sim.world.steer_config import SteerConfig
-from sim.world.steer_roll import pit_update
+from sim.world.steer_roll import path_step, pit_update
 from tilenode.core.patterns import PRESETS, TWO_PI, StatesPattern
 from tilenode.wire.objects import ObjectPose
 
@@ -59,8 +59,12 @@ def intent_update(intent: Intent, pose: ObjectPose, c: SteerConfig) -> dict[str,
     t_start = pose.t + START_LEAD
     if motion == ROLL:
         p = PRESETS["B"]
-        return {"preset": "B", "delta": delta, "phi_max": c.roll_phi,
-                "ph_s": _wrap(-TWO_PI * p["f_s"] * t_start - k * p["p_s"] +
+        step = path_step(delta)
+        # along a diagonal the tiles on the path are √2 apart in k: P_s / √2 keeps the
+        # 1D phase step from one to the next (bench/world_travel.py)
+        extra = {} if step == 1.0 else {"p_s": p["p_s"] / step}
+        return {"preset": "B", "delta": delta, "phi_max": c.roll_phi, **extra,
+                "ph_s": _wrap(-TWO_PI * p["f_s"] * t_start - k * p["p_s"] / step +
                               p.get("ph_s", 0.0)),
                 "ph_h": _wrap(-TWO_PI * p["f_h"] * t_start - k * p["p_h"] +
                               p.get("ph_h", 0.0))}
