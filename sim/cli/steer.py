@@ -15,8 +15,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hold-radius", type=float, default=25.0, metavar="MM",
                    help="level the array within this distance of the goal (default 25)")
     p.add_argument("--roll", action="append", default=None, metavar="NAME",
-                   help="an object that rolls across its axis (default: names starting "
-                        "with 'cylinder'; the others slide)")
+                   help="an object that rolls across its axis (default: the presets "
+                        "cylinder and rod, also numbered, e.g. rod2; the others slide)")
     add_log_level(p, "WARNING")
     from tilenode.runtime.zconfig import add_zenoh_args
 
