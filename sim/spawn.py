@@ -50,6 +50,21 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+#: The port every command connects to by default (``tcp/127.0.0.1:7447``).
+DEFAULT_PORT = 7447
+
+
+def default_port() -> int:
+    """:data:`DEFAULT_PORT` when nothing listens on it, so that ``coordinator``, ``sim view``
+    and the other tools reach a spawned array without ``--connect``; else a free port."""
+    with socket.socket() as s:
+        try:
+            s.bind(("127.0.0.1", DEFAULT_PORT))
+        except OSError:
+            return free_port()
+    return DEFAULT_PORT
+
+
 def _ephemeral_low() -> int:
     """Lowest port of the kernel's ephemeral range (Linux), or 0 if unknown."""
     try:

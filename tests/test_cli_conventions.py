@@ -236,3 +236,29 @@ def test_sim_trials_json_alone_prints_the_grid_on_stdout(capsys):
     doc = json.loads(capsys.readouterr().out)  # nothing but the JSON document
     assert [(c["spacing"], c["material"], c["status"]) for c in doc["cells"]] == \
         [(300.0, 100.0, "inv")]
+
+
+def test_a_spawned_array_listens_where_the_tools_connect_by_default():
+    """``sim spawn`` takes 7447 (the tools' default endpoint) when it is free, so
+    ``coordinator goal`` and the others reach it without ``--connect``; else a free port."""
+    import socket
+
+    from sim.spawn import DEFAULT_PORT, default_port
+
+    with socket.socket() as probe:
+        try:
+            probe.bind(("127.0.0.1", DEFAULT_PORT))
+            free = True
+        except OSError:
+            free = False
+    if free:
+        assert default_port() == DEFAULT_PORT == 7447
+    with socket.socket() as held:
+        held.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            held.bind(("127.0.0.1", DEFAULT_PORT))
+            held.listen()
+        except OSError:
+            pass  # someone else listens there: just as taken
+        port = default_port()
+        assert port != DEFAULT_PORT and 1024 < port < 65536

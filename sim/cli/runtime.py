@@ -68,7 +68,9 @@ def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
     p.add_argument("--material", type=float, default=100.0, metavar="MM",
                    help="material length L in mm (default 100)")
     p.add_argument("--rate", type=float, default=100.0, help="tile tick rate in Hz")
-    p.add_argument("--port", type=int, default=0, help="coordinator port (default: a free one)")
+    p.add_argument("--port", type=int, default=0,
+                   help="coordinator port (default 7447, the tools' default, if it is free; "
+                        "else a free one, printed at the start)")
     p.add_argument("--prefix", default="dms", help="key prefix (default dms)")
     p.add_argument("--no-arm", action="store_true", help="do not arm the tiles at start")
     p.add_argument("--json", action="store_true", help="print the final summary as JSON")
@@ -99,7 +101,7 @@ def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
 
 
 def _config(args: argparse.Namespace):
-    from sim.spawn import SpawnConfig
+    from sim.spawn import SpawnConfig, default_port
     from tilenode.core import arrayspec
 
     if args.tolerance is None:
@@ -130,7 +132,8 @@ def _config(args: argparse.Namespace):
         if args.world_timestep is not None:
             world_args = ("--timestep", str(args.world_timestep))
     return SpawnConfig(grid=args.grid, pattern=args.pattern, spacing=args.spacing,
-                       material=args.material, rate=args.rate, port=args.port,
+                       material=args.material, rate=args.rate,
+                       port=args.port or default_port(),
                        prefix=args.prefix, arm=not args.no_arm,
                        # simulated tiles on a shared desktop: stalls are the desktop's, not a
                        # frozen tile's (real tiles keep 0.12 s and 5 overruns)
