@@ -58,6 +58,9 @@ def default_port() -> int:
     """:data:`DEFAULT_PORT` when nothing listens on it, so that ``coordinator``, ``sim view``
     and the other tools reach a spawned array without ``--connect``; else a free port."""
     with socket.socket() as s:
+        # as a listener binds: connections of a run that just ended (TIME_WAIT) do not
+        # keep the port, a listening socket does
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", DEFAULT_PORT))
         except OSError:

@@ -246,6 +246,7 @@ def test_a_spawned_array_listens_where_the_tools_connect_by_default():
     from sim.spawn import DEFAULT_PORT, default_port
 
     with socket.socket() as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             probe.bind(("127.0.0.1", DEFAULT_PORT))
             free = True
