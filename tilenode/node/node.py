@@ -6,22 +6,21 @@ the messages to put and the queries to ask. Inside: decoding, supervision (mode,
 health, the neighbour table — :mod:`~tilenode.node.supervisor`,
 :mod:`~tilenode.node.neighbours`), the clock estimate (:mod:`~tilenode.node.clocksync`) and
 the control law (:mod:`~tilenode.node.control`). No transport, no asyncio, no clock: the
-agent process (:mod:`tilenode.runtime.agent`) is a short loop around it.
+agent process (:mod:`tilenode.runtime.agent`) is a short loop around it. Its configuration and
+output types are in :mod:`~tilenode.node.config`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import NamedTuple
 
-from tilenode.core.arrayspec import ArraySpec, Index, LinkSpec
-from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.core.arrayspec import LinkSpec
 from tilenode.core.kinematics import Pose, floats3, forward
 from tilenode.errors import ParamError
 from tilenode.hardware.backends.base import LegState
-from tilenode.node.clocksync import ClockConfig, ClockSync
-from tilenode.node.control import ACTIVE, FAULT, HOLD, ControlConfig, Controller, Legs
+from tilenode.node.clocksync import ClockSync
+from tilenode.node.config import NodeConfig, TickOutput
+from tilenode.node.control import ACTIVE, FAULT, HOLD, Controller
 from tilenode.node.neighbours import NeighbourTable
 from tilenode.runtime.transport import Message
 from tilenode.wire.keys import OPPOSITE, Keys
@@ -43,57 +42,9 @@ from tilenode.wire.messages import (
 FROM_NEIGHBOURS = ("hold", "disarm")
 #: s between timestamped clock exchanges with the coordinator
 SYNC_PERIOD = 0.5
-#: golden-ratio steps spread tiles' tick phases over the period by id
-_GOLDEN = 0.6180339887498949
 #: s a tile that stopped commanding still shares its last command (its legs settle between
 #: the measured pose and it, and the neighbours check both)
 SETTLE = 0.15
-
-
-@dataclass(frozen=True)
-class NodeConfig:
-    """Everything one tile node needs, built once (by the CLI or a test).
-
-    Times in s; ``tick_phase`` places this tile's ticks at array time
-    (n + tick_phase)·period (None spreads tiles over the period by id, so the tiles of
-    one host do not all wake at once).
-    """
-
-    tile_id: int
-    index: Index
-    array: ArraySpec
-    control: ControlConfig = field(default_factory=ControlConfig)
-    clock: ClockConfig = field(default_factory=ClockConfig)
-    geometry: TileGeometry = DEFAULT_GEOMETRY
-    auto_arm: bool = False
-    neighbour_timeout: float = 0.12  # s without a link message → neighbour lost
-    overrun_limit: int = 5  # consecutive overruns (ticks a whole period late) → hold
-    tick_phase: float | None = None
-    prefix: str = "dms"
-    backend: str = "sim"
-    #: s an arm request that came before the tile was ready is kept (then refused)
-    arm_wait: float = 5.0
-    #: Hz of state messages (0, or at least the tick rate: every tick); a state also goes
-    #: out at once when the mode, reason, pattern version, error or arm answer changes
-    state_rate: float = 0.0
-
-    @property
-    def phase(self) -> float:
-        """Where in the period (fraction in [0, 1)) this tile's ticks fall."""
-        if self.tick_phase is not None:
-            return self.tick_phase
-        return (self.tile_id * _GOLDEN) % 1.0
-
-
-class TickOutput(NamedTuple):
-    """What the loop does after a tick: command ``theta`` (rad), or ``hold`` the legs
-    (neither: leave the device alone), then put each of ``puts`` and ask each of
-    ``queries`` (key, payload)."""
-
-    theta: Legs | None
-    hold: bool
-    puts: list[tuple[str, bytes]]
-    queries: list[tuple[str, bytes | None]]
 
 
 class TileNode:

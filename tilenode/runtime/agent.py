@@ -23,8 +23,9 @@ from tilenode.core.arrayspec import ArraySpec, Index
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.hardware.backends.base import Backend
 from tilenode.node.clocksync import ClockConfig
+from tilenode.node.config import NodeConfig, TickOutput
 from tilenode.node.control import ACTIVE, ControlConfig
-from tilenode.node.node import NodeConfig, TickOutput, TileNode
+from tilenode.node.node import TileNode
 from tilenode.node.scheduler import Deadlines
 from tilenode.runtime.transport import Inbox, Publisher, Subscription, Transport
 from tilenode.runtime.zconfig import ZenohOptions

@@ -1,0 +1,60 @@
+"""The tile node's configuration, built once and passed down, and what one tick returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from tilenode.core.arrayspec import ArraySpec, Index
+from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.node.clocksync import ClockConfig
+from tilenode.node.control import ControlConfig, Legs
+
+#: golden-ratio steps spread tiles' tick phases over the period by id
+_GOLDEN = 0.6180339887498949
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    """Everything one tile node needs, built once (by the CLI or a test).
+
+    Times in s; ``tick_phase`` places this tile's ticks at array time
+    (n + tick_phase)·period (None spreads tiles over the period by id, so the tiles of
+    one host do not all wake at once).
+    """
+
+    tile_id: int
+    index: Index
+    array: ArraySpec
+    control: ControlConfig = field(default_factory=ControlConfig)
+    clock: ClockConfig = field(default_factory=ClockConfig)
+    geometry: TileGeometry = DEFAULT_GEOMETRY
+    auto_arm: bool = False
+    neighbour_timeout: float = 0.12  # s without a link message → neighbour lost
+    overrun_limit: int = 5  # consecutive overruns (ticks a whole period late) → hold
+    tick_phase: float | None = None
+    prefix: str = "dms"
+    backend: str = "sim"
+    #: s an arm request that came before the tile was ready is kept (then refused)
+    arm_wait: float = 5.0
+    #: Hz of state messages (0, or at least the tick rate: every tick); a state also goes
+    #: out at once when the mode, reason, pattern version, error or arm answer changes
+    state_rate: float = 0.0
+
+    @property
+    def phase(self) -> float:
+        """Where in the period (fraction in [0, 1)) this tile's ticks fall."""
+        if self.tick_phase is not None:
+            return self.tick_phase
+        return (self.tile_id * _GOLDEN) % 1.0
+
+
+class TickOutput(NamedTuple):
+    """What the loop does after a tick: command ``theta`` (rad), or ``hold`` the legs
+    (neither: leave the device alone), then put each of ``puts`` and ask each of
+    ``queries`` (key, payload)."""
+
+    theta: Legs | None
+    hold: bool
+    puts: list[tuple[str, bytes]]
+    queries: list[tuple[str, bytes | None]]
