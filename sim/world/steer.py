@@ -3,9 +3,11 @@
 One pattern drives the whole array, so one object is steered at a time (the one whose
 goal came last). From each pose the controller chooses
 
-* the direction: along a grid axis (±x or ±y), the one with the larger remaining error,
-  kept until that error is within ``axis_tol`` (axis-aligned moves cross the material
-  between two tiles; corners between four tiles are avoided);
+* the direction: for a sliding object along a grid axis (±x or ±y), the one with the
+  larger remaining error, kept until that error is within ``axis_tol`` (axis-aligned
+  moves cross the material between two tiles; corners between four tiles are avoided);
+  for a rolling object along its rolling line (below), which may be a diagonal: a
+  cylinder long enough to bridge a corner is carried over it;
 * the pattern: the rolling pattern B for an object that rolls (a cylinder; it moves only
   across its axis, which the pose's orientation gives, snapped to a grid axis or a
   diagonal: a goal off that rolling line is reported unreachable before anything moves;
@@ -197,8 +199,8 @@ class Steering:
             ahead = axis_errors(ex, ey, heading)[0]
             self.axis = heading_name(heading)
             delta = roll_delta(heading, ahead)
-            way = f"along {'+' if ahead > 0 else '-'}{self.axis}" if len(self.axis) == 1 else \
-                f"along {self.axis}, Δ = {math.degrees(delta):.0f}°"
+            way = f"along {'+' if ahead > 0 else '-'}{self.axis}" if self.axis in ("x", "y") \
+                else f"along {self.axis}, Δ = {math.degrees(delta):.0f}°"
         else:
             if (self.axis == "x" and abs(ex) <= c.axis_tol) or \
                     (self.axis == "y" and abs(ey) <= c.axis_tol):
