@@ -324,3 +324,20 @@ def test_a_rolling_line_once_chosen_is_kept_while_the_cylinder_yaws_a_little() -
     s.last_change = -10.0
     plan = upd(s, pose(100.0, 0.0, quat=yawed(25)), 2.0)
     assert plan.status.mode == "moving" and plan.status.reason == "along +x"
+
+
+def test_a_rolling_object_within_the_hold_but_not_calm_settles_level_and_is_not_shaken() -> None:
+    """16 mm off along its axis and still moving a little: the level pit, not the shaken
+    slide along its axis (which in real time threw a rod off the array's corner tile)."""
+    s = steering(ROLL)
+    s.set_goal(ObjectGoal(tile=[2, 0]), 0.0)
+    s.last_change = -10.0
+    p = ObjectPose(name="obj", t=10.0, pos=[482.0, 16.0, 65.0], quat=LEVEL_Q,
+                   vel=[0.0, 10.0, 0.0], over=Over(kind="tile", tiles=[[2, 0]]))
+    plan = upd(s, p, 1.0)
+    assert plan.status.mode == "centring" and "settling" in plan.status.reason
+    assert s.sent is not None and s.sent[0] == "pit" and s.sent[3:] == ("stop", 0.0)
+    slow = ObjectPose(name="obj", t=11.0, pos=[482.0, 16.0, 65.0], quat=LEVEL_Q,
+                      vel=[0.0, 2.0, 0.0], over=p.over)
+    upd(s, slow, 2.0)
+    assert upd(s, slow, 2.6).status.mode == "holding"  # calm for half a second: held

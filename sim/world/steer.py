@@ -280,6 +280,11 @@ class Steering:
             # array would roll it off
             return self._plan(pose, pit_intent(d, kg, CATCH, -c.catch_tilt), "centring",
                               f"catching it on the goal tile, {dist:.0f} mm away", now, dist)
+        if dist <= c.hold_radius:
+            # within the hold, only not calm yet: let it settle in the level pit (a creep
+            # or a shaken slide now would only move it on)
+            return self._plan(pose, pit_intent(d, kg, STOP, 0.0), "centring",
+                              f"{dist:.0f} mm from the goal, settling", now, dist)
         if abs(er) <= c.hold_radius / 2 and abs(ea) > c.hold_radius / 2:
             # across its axis it is there; along it only a slide brings it closer
             return self._centre(pose, self.goal, now, dist, f"{dist:.0f} mm from the goal, "
