@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from tilenode.core.arrayspec import grid_tiles, parse_grid
+from tilenode.runtime.zconfig import DEFAULT_ENDPOINT
 
 #: its own generator: tests seed the global one, and processes must not draw the same ports
 _rng = random.Random()
@@ -50,8 +51,8 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-#: The port every command connects to by default (``tcp/127.0.0.1:7447``).
-DEFAULT_PORT = 7447
+#: The port of the endpoint every command connects to by default (7447).
+DEFAULT_PORT = int(DEFAULT_ENDPOINT.rsplit(":", 1)[1])
 
 
 def default_port() -> int:

@@ -177,7 +177,8 @@ class Steering:
                               f"{c.stuck_time:g} s", now, dist)
         if self.motion == ROLL:
             heading = self._heading(pose)
-            along = abs(axis_errors(ex, ey, heading)[1])
+            ahead, along = axis_errors(ex, ey, heading)
+            along = abs(along)
             if along > c.axis_tol:
                 # a rolling object moves only across its axis, and no pattern turns it: a
                 # goal off its rolling line is said so before anything moves
@@ -195,8 +196,6 @@ class Steering:
             self.axis = None
             return self._centre(pose, self.goal, now, dist, f"{dist:.0f} mm from the goal")
         if self.motion == ROLL:  # its goal is on its rolling line (checked above)
-            heading = self._heading(pose)
-            ahead = axis_errors(ex, ey, heading)[0]
             self.axis = heading_name(heading)
             delta = roll_delta(heading, ahead)
             way = f"along {'+' if ahead > 0 else '-'}{self.axis}" if self.axis in ("x", "y") \
