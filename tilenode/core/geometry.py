@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from tilenode.errors import ParamError
 
@@ -53,10 +54,18 @@ class TileGeometry:
         lo, hi = self.theta_min, self.theta_max
         return [lo if x < lo else hi if x > hi else x for x in theta]
 
-    @property
+    @cached_property
     def half_leg(self) -> float:
         """a = l/2, the length of the lower (and upper) leg segment in mm."""
         return self.leg_length / 2
+
+    @cached_property
+    def leg_units(self) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
+        """(cos Φ_i, sin Φ_i) of the three leg azimuths (computed once: the kinematics ask
+        every tick, and hashing the geometry to look them up cost more than using them)."""
+        a0, a1, a2 = self.leg_azimuths
+        return ((math.cos(a0), math.sin(a0)), (math.cos(a1), math.sin(a1)),
+                (math.cos(a2), math.sin(a2)))
 
 
 DEFAULT_GEOMETRY = TileGeometry()

@@ -34,7 +34,6 @@ with no twist about its normal.
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
@@ -106,22 +105,25 @@ def from_tilt_vector(tx: float, ty: float, r: float) -> Pose:
     return (math.pi if delta <= -math.pi else delta, phi, r)
 
 
-@functools.lru_cache(maxsize=16)
 def leg_units(geometry: TileGeometry) -> tuple[tuple[float, float], ...]:
     """(cos Φ_i, sin Φ_i) of the three leg azimuths."""
-    return tuple((math.cos(a), math.sin(a)) for a in geometry.leg_azimuths)
+    return geometry.leg_units
 
 
 def forward(theta: Triple, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Pose:
     """Forward kinematics: leg angles (rad) → canonical pose; NaN if a leg is unknown."""
-    if not all(math.isfinite(th) for th in theta):
+    t0, t1, t2 = theta
+    if not (math.isfinite(t0) and math.isfinite(t1) and math.isfinite(t2)):
         return (math.nan, math.nan, math.nan)
     a, rad = geometry.half_leg, geometry.base_radius
-    js = []
-    for (ux, uy), th in zip(leg_units(geometry), theta, strict=True):
-        ρ = rad + a * math.cos(th)
-        js.append((ρ * ux, ρ * uy, a * math.sin(th)))
-    (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = js
+    (u0x, u0y), (u1x, u1y), (u2x, u2y) = geometry.leg_units
+    # unrolled over the legs: the same arithmetic as one loop, without its frames
+    ρ = rad + a * math.cos(t0)
+    x0, y0, z0 = ρ * u0x, ρ * u0y, a * math.sin(t0)
+    ρ = rad + a * math.cos(t1)
+    x1, y1, z1 = ρ * u1x, ρ * u1y, a * math.sin(t1)
+    ρ = rad + a * math.cos(t2)
+    x2, y2, z2 = ρ * u2x, ρ * u2y, a * math.sin(t2)
     e1 = (x1 - x0, y1 - y0, z1 - z0)
     e2 = (x2 - x0, y2 - y0, z2 - z0)
     nx = e1[1] * e2[2] - e1[2] * e2[1]
@@ -156,16 +158,17 @@ def inverse(pose: Triple, geometry: TileGeometry = DEFAULT_GEOMETRY,
     half = phi / 2.0
     nx, ny, nz = math.sin(half) * math.cos(delta), math.sin(half) * math.sin(delta), \
         math.cos(half)
-    d, a = r / 2.0, geometry.half_leg
+    d, a, rad = r / 2.0, geometry.half_leg, geometry.base_radius
     out = []
-    for ux, uy in leg_units(geometry):
+    for ux, uy in geometry.leg_units:
         c = nx * ux + ny * uy
-        s = (d - geometry.base_radius * c) / (a * math.hypot(c, nz))
-        if abs(s) > 1.0 + 1e-9:
+        s = (d - rad * c) / (a * math.hypot(c, nz))
+        if s > 1.0 + 1e-9 or s < -1.0 - 1e-9:
             return None, False
-        out.append(math.asin(max(-1.0, min(1.0, s))) - math.atan2(c, nz))
+        out.append(math.asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) - math.atan2(c, nz))
     lo, hi = geometry.theta_min - LIMIT_TOL, geometry.theta_max + LIMIT_TOL
-    return (out[0], out[1], out[2]), all(lo <= th <= hi for th in out)
+    t0, t1, t2 = out
+    return (t0, t1, t2), lo <= t0 <= hi and lo <= t1 <= hi and lo <= t2 <= hi
 
 
 def reachable(pose: Triple, geometry: TileGeometry = DEFAULT_GEOMETRY) -> bool:

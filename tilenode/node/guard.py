@@ -151,7 +151,11 @@ class AlphaGuard:
                 ahead = min((t - nb.t) / dt, EXTRAPOLATE_TICKS)
                 others.append(_extrapolate(cmd, nxt, ahead + 1.0))
                 known.append(None)
-            spread = max((_apart(nxt, p, lever) for p in others), default=0.0)
+            spread = 0.0
+            for p in others:
+                gap = _apart(nxt, p, lever)
+                if gap > spread or gap != gap:  # a NaN gap sticks: never a false bound
+                    spread = gap
             dirs.append(d)
             theirs.append([plans[d], c_next, others, known, spread, link.offset])
             lims.append(limit[d])

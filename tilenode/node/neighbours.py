@@ -17,7 +17,7 @@ from tilenode.core.kinematics import Pose
 STEADY = 0.3
 
 
-@dataclass
+@dataclass(slots=True)
 class Neighbour:
     """What a neighbour last shared: poses (δ, φ, r) (rad, rad, mm) and when (local s).
 
@@ -55,6 +55,16 @@ class NeighbourTable(Mapping[str, Neighbour]):
 
     def __len__(self) -> int:
         return len(self._shared)
+
+    # the Mapping mixins go through __getitem__ one key at a time: read the dict itself
+    def items(self):  # type: ignore[override]
+        return self._shared.items()
+
+    def get(self, d: str, default: Neighbour | None = None) -> Neighbour | None:  # type: ignore[override]
+        return self._shared.get(d, default)
+
+    def __contains__(self, d: object) -> bool:
+        return d in self._shared
 
     # ----- inputs -------------------------------------------------------
     def heard(self, d: str, next_pose: Pose, pose: Pose, mode: str, received: float,

@@ -147,7 +147,8 @@ class TileNode:
             self._handle(msg, now, puts)
         offset = self.sync.advance(now)
         t = None if offset is None else now + offset
-        meas = forward(floats3(legs.theta), self.config.geometry)
+        theta = floats3(legs.theta)
+        meas = forward(theta, self.config.geometry)
         self._check_health(now, dt, legs)
         if t is None:
             if self._state_due(now - lateness):
@@ -158,14 +159,14 @@ class TileNode:
             self._retry_arm(now, t)
         if self.config.auto_arm and not self._auto_armed and self.can_arm(now)[0]:
             self._auto_armed = True
-            c.arm(t, floats3(legs.theta), from_start=True)
+            c.arm(t, theta, from_start=True)
         # the legs had the real time since the last tick to move (bounded: a long stall
         # does not license a big step)
         dt_eff = dt if self._last_now is None else min(max(now - self._last_now, 0.25 * dt),
                                                        3 * dt)
         self._last_now = now
         live = {d: nb for d, nb in self.neighbours.items() if d in self.links}
-        res = c.tick(t, dt_eff, floats3(legs.theta), live, meas)
+        res = c.tick(t, dt_eff, theta, live, meas)
         self.stats["ticks"] += 1
         if res.theta is not None:
             self._last_cmd = (res.cmd, now)
@@ -392,7 +393,9 @@ class TileNode:
 
     def _share(self, t_next: float, next_pose: Pose, meas: Pose, cmd: Pose | None,
                puts: list[tuple[str, bytes]]) -> None:
-        if not all(math.isfinite(x) for x in (*meas, *next_pose)):
+        isfinite = math.isfinite
+        if not (isfinite(meas[0]) and isfinite(meas[1]) and isfinite(meas[2]) and
+                isfinite(next_pose[0]) and isfinite(next_pose[1]) and isfinite(next_pose[2])):
             return  # pose unknown (device not read yet): neighbours must not rely on us
         self._hb += 1
         payload = encode(LinkShare(
