@@ -111,8 +111,16 @@ class MemoryHub:
 
     def route(self, key: str, payload: bytes, kind: str = "put") -> None:
         """Deliver a put (or delete) on ``key`` to every matching subscription."""
-        for r in self._routes(key):
-            self._send(r.owner, r.sink, key, payload, kind)
+        routes = self._cache.get(key)
+        if routes is None:
+            routes = self._routes(key)
+        if self.deferred or self.drop is not None:
+            for r in routes:
+                self._send(r.owner, r.sink, key, payload, kind)
+        elif routes:  # immediate: one message (immutable) for every subscriber
+            msg = Message(key, payload, self.clock(), kind)
+            for r in routes:
+                r.sink(msg)
 
     def flush(self, owner: Any, *, same_instant: bool = False) -> None:
         """Release ``owner``'s deferred deliveries that are due (put before now, or at
