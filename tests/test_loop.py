@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from tilenode.runtime import loop
+from tilenode.runtime import loop, telemetry
 
 pytestmark = pytest.mark.timeout(30)
 
@@ -82,3 +82,54 @@ def test_a_dead_agent_is_withdrawn_and_the_others_carry_on() -> None:
     asyncio.run(_run([alive, dying], 0.3))
     assert len(dying.ran) == 5 and dying.withdrawn
     assert len(alive.ran) >= 20 and not alive.withdrawn
+
+
+class StatingAgent(FakeAgent):
+    """A FakeAgent that puts a state every tick, through the loop's telemetry when given."""
+
+    def __init__(self, period: float, phase: float, die_after: int | None = None) -> None:
+        super().__init__(period, phase, die_after)
+        self.telemetry = None
+        self.put_at: list[tuple[float, float]] = []  # (made, put)
+
+    def tick_due(self) -> bool:
+        if not super().tick_due():
+            return False
+        made = self.clock()
+        put = lambda _payload, made=made: self.put_at.append((made, self.clock()))  # noqa: E731
+        if self.telemetry is not None:
+            self.telemetry.add(put, b"state", made)
+        else:
+            put(b"state")
+        return True
+
+
+def test_a_groups_states_travel_together_within_the_hold() -> None:
+    period = 0.02
+    agents = [StatingAgent(period, 0.01 + k * period / 10) for k in range(10)]
+    agents.append(StatingAgent(period, 0.013, die_after=8))
+    asyncio.run(_run(agents, 0.6))
+    puts = sorted(p for a in agents for _, p in a.put_at)
+    assert len(puts) > 200
+    # made 2 ms apart, put in bursts: one every HOLD (20 ms) or so, not one per state
+    bursts = 1 + sum(b - a > 0.0005 for a, b in itertools.pairwise(puts))
+    assert bursts < len(puts) / 4, (bursts, len(puts))
+    for a in agents:
+        waited = [p - m for m, p in a.put_at]
+        assert min(waited) >= 0.0 and max(waited) < telemetry.HOLD + 0.02, max(waited)
+        assert a.put_at == sorted(a.put_at)  # each agent's states in the order made
+    dying = agents[-1]
+    # a dead agent's held states left before it was withdrawn: all of them
+    assert dying.withdrawn and len(dying.put_at) == 8
+
+
+def test_telemetry_puts_in_order_once_the_oldest_has_waited() -> None:
+    t = telemetry.Telemetry(hold=0.02)
+    out: list[bytes] = []
+    assert not t.due(0.0)
+    t.add(out.append, b"a", 1.000)
+    t.add(out.append, b"b", 1.015)
+    assert not t.due(1.019) and out == []
+    assert t.due(1.020)
+    t.flush()
+    assert out == [b"a", b"b"] and not t.due(5.0)

@@ -27,6 +27,7 @@ from tilenode.node.config import NodeConfig, TickOutput
 from tilenode.node.control import ACTIVE, ControlConfig
 from tilenode.node.node import TileNode
 from tilenode.node.scheduler import Deadlines
+from tilenode.runtime.telemetry import Telemetry
 from tilenode.runtime.transport import Inbox, Publisher, Subscription, Transport
 from tilenode.runtime.zconfig import ZenohOptions
 
@@ -108,6 +109,9 @@ class Agent:
         self._pubs: dict[str, Publisher] = {}
         self._polled: list[Subscription] = []
         self._transport: Transport | None = None
+        #: where this agent's state puts wait to travel with its process's others (set by
+        #: the loop of a group; None: put at once)
+        self.telemetry: Telemetry | None = None
 
     @property
     def tick_phase(self) -> float:
@@ -181,13 +185,16 @@ class Agent:
             self.backend.command(out.theta)
         elif out.hold:
             self.backend.hold()
-        self._send(out)
+        self._send(out, now)
         return out
 
-    def _send(self, out: TickOutput) -> None:
-        pubs = self._pubs
+    def _send(self, out: TickOutput, now: float) -> None:
+        pubs, telemetry, state_key = self._pubs, self.telemetry, self.node.state_key
         for key, payload in out.puts:
-            pubs[key].put(payload)
+            if telemetry is not None and key == state_key:
+                telemetry.add(pubs[key].put, payload, now)
+            else:
+                pubs[key].put(payload)
         t = self._transport
         if t is not None:
             for key, payload in out.queries:

@@ -21,6 +21,7 @@ import heapq
 import time
 
 from tilenode.runtime.agent import Agent
+from tilenode.runtime.telemetry import Telemetry
 from tilenode.runtime.transport import Transport
 from tilenode.runtime.zconfig import ZenohOptions
 
@@ -41,6 +42,8 @@ async def drive(agents: list[Agent], transports: list[Transport], stop: asyncio.
             a.attach(t)
             a.begin()
         await _ticks(live, stop)
+        for a, _ in live:  # the ramp to rest puts its states at once
+            a.telemetry = None
         await asyncio.gather(*(a.shutdown() for a, _ in live))
     finally:
         for a, t in live:
@@ -57,6 +60,10 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
     """Run the due ticks until ``stop``; agents that die (fault injection) leave ``live``."""
     mono = time.monotonic
     coalesce = COALESCE if len(live) > 1 else 0.0
+    # a lone agent's puts leave together already (one tick's); a group's states are held
+    telemetry = Telemetry() if len(live) > 1 else None
+    for a, _ in live:
+        a.telemetry = telemetry
     # deadlines on the process's monotonic clock (an agent's own clock may be skewed)
     heap = [(mono() + a.due_in(), n, a, t) for n, (a, t) in enumerate(live)]
     heapq.heapify(heap)
@@ -75,9 +82,15 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
             _, n, a, t = heapq.heappop(heap)
             if a.tick_due():
                 heapq.heappush(heap, (mono() + a.due_in(), n, a, t))
-            else:  # died: withdrawn at once, no ramp
+            else:  # died: withdrawn at once, no ramp (its states so far go first)
+                if telemetry is not None:
+                    telemetry.flush()
                 live.remove((a, t))
                 await _withdraw(a, t)
+        if telemetry is not None and telemetry.due(mono()):
+            telemetry.flush()
+    if telemetry is not None:
+        telemetry.flush()
 
 
 async def run_agents(agents: list[Agent], options: ZenohOptions, stop: asyncio.Event, *,
