@@ -47,8 +47,10 @@ def add_agent_options(p: argparse.ArgumentParser) -> None:
                    help="consecutive control-loop overruns (a skipped deadline, or a tick a "
                         "whole period late) that put the tile in hold")
     p.add_argument("--tick-phase", type=float, default=None, metavar="F",
-                   help="ticks at array time (n + F)/rate, F in [0, 1) (default: spread by "
-                        "tile id, so tiles sharing a machine do not wake at the same instant)")
+                   help="ticks at array time (n + F)/rate, F in [0, 1) (default for one "
+                        "tile a process: 0 or 0.5 by the checkerboard colour of its index, "
+                        "so its four neighbours tick together and their link messages "
+                        "travel together; in a group: spread by tile id)")
     p.add_argument("--state-rate", type=float, default=DEFAULT_STATE_RATE, metavar="HZ",
                    help="state messages per second (default %(default)g: enough to watch; "
                         "0 or the tick rate: every tick); link messages go every tick, and a "
@@ -66,8 +68,14 @@ def add_agent_options(p: argparse.ArgumentParser) -> None:
 
 
 def make_config(args: argparse.Namespace, tile_id: int | None = None,
-                index: tuple[int, int] | None = None, array=None):  # -> AgentConfig
-    """AgentConfig from ``add_agent_options`` flags (id/index/array from args unless given)."""
+                index: tuple[int, int] | None = None, array=None, *,
+                alone: bool = True):  # -> AgentConfig
+    """AgentConfig from ``add_agent_options`` flags (id/index/array from args unless given).
+
+    Without ``--tick-phase`` a tile ``alone`` in its process ticks on the checkerboard
+    phase of its index (:func:`~tilenode.node.config.checkerboard_phase`); the tiles of a
+    group keep the spread by id (their links stay in the process, and a group's ticks
+    spread over the period share its one core evenly)."""
     from tilenode.core.arrayspec import parse_index
     from tilenode.node.clocksync import ClockConfig
     from tilenode.node.control import ControlConfig
@@ -90,16 +98,22 @@ def make_config(args: argparse.Namespace, tile_id: int | None = None,
         if not 0.01 <= v <= 60:
             raise CliError(f"--{name.replace('_', '-')}={v} is not allowed: 0.01..60 s")
     array = array_from_args(args) if array is None else array
+    index = parse_index(args.index) if index is None else index
+    phase = args.tick_phase
+    if phase is None and alone:
+        from tilenode.node.config import checkerboard_phase
+
+        phase = checkerboard_phase(index)
     return AgentConfig(
         faults=_faults(args), tile_id=tile_id,
-        index=parse_index(args.index) if index is None else index, array=array,
+        index=index, array=array,
         zenoh=options_from_args(args),
         # the tolerance the coordinator validated with: a tile that allowed less would
         # refuse, at run time, patterns the coordinator accepted
         control=ControlConfig(rate_hz=args.rate, tolerance=array.tolerance),
         clock=ClockConfig(timeout=args.clock_timeout), auto_arm=args.arm,
         neighbour_timeout=args.neighbour_timeout, overrun_limit=args.overrun_limit,
-        tick_phase=args.tick_phase, state_rate=args.state_rate,
+        tick_phase=phase, state_rate=args.state_rate,
     )
 
 

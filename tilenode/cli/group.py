@@ -98,7 +98,7 @@ def _run(args: argparse.Namespace) -> int:
         raise CliError(f"--tiles: ids {unknown} are not in the array (1..{max(array.tiles)})")
     opts = options_from_args(args)
     deaths = _deaths(args.test_die, ids, set(array.tiles))
-    configs = [make_config(args, i, array.tiles[i], array) for i in ids]
+    configs = [make_config(args, i, array.tiles[i], array, alone=False) for i in ids]
     configs = [dataclasses.replace(c, faults=dataclasses.replace(
         c.faults, die_at=deaths[c.tile_id])) if c.tile_id in deaths else c for c in configs]
     theta0, _ = kinematics.inverse(list(configs[0].control.rest))

@@ -14,6 +14,18 @@ from tilenode.node.control import ControlConfig, Legs
 _GOLDEN = 0.6180339887498949
 
 
+def checkerboard_phase(index: Index) -> float:
+    """The tick phase (fraction of the period) of a tile by the colour of its grid index
+    on a checkerboard: 0 where i + j is even, 1/2 where it is odd.
+
+    A tile's four neighbours are all of the other colour, so they tick together, half a
+    period from it: their link messages reach it together (each hop, Zenoh's threads and
+    the router's, handles them as one batch) and half a period old every tick. The
+    default of ``tilenode agent``, one tile a process.
+    """
+    return 0.5 * ((index[0] + index[1]) % 2)
+
+
 @dataclass(frozen=True)
 class NodeConfig:
     """Everything one tile node needs, built once (by the CLI or a test).
