@@ -4,6 +4,7 @@ and serial + the reference firmware's host build (firmware/) on a pty."""
 from __future__ import annotations
 
 import asyncio
+import math
 
 import numpy as np
 import pytest
@@ -139,3 +140,26 @@ async def test_hold_stops_motion_and_stays(harness):
 async def test_close_twice_is_safe(harness):
     await harness.backend.close()
     await harness.backend.close()
+
+
+def test_sim_command_of_plain_floats_is_the_array_path() -> None:
+    """Tuples and lists of three floats take a shortcut through Backend.command: the same
+    clamp, the same float64 array back, and NaN or ±inf anywhere is refused with the same
+    ParamError before anything reaches the model."""
+    fast, slow = SimBackend(), SimBackend()
+    for theta in ((-0.5, 0.6, 5.0), [0.1, 0.2, 0.3], (G.theta_max, G.theta_min, 0.7)):
+        sent = fast.command(theta)
+        assert sent.dtype == np.float64 and sent.tolist() == slow.command(np.array(theta)).tolist()
+        assert fast.model.target.tolist() == slow.model.target.tolist()
+    before = fast.model.target.tolist()
+    for bad in (math.nan, math.inf, -math.inf):
+        for i in range(3):
+            theta = [0.5, 0.5, 0.5]
+            theta[i] = bad
+            for form in (tuple(theta), theta):
+                with pytest.raises(ParamError, match="theta") as fast_err:
+                    fast.command(form)
+                with pytest.raises(ParamError) as slow_err:
+                    slow.command(np.array(theta))
+                assert str(fast_err.value) == str(slow_err.value)
+    assert fast.model.target.tolist() == before

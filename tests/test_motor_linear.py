@@ -204,3 +204,42 @@ def test_a_hold_from_tracking_speed_takes_the_closed_form() -> None:
         m.step(0.02)
     assert m.stop_jumps == 150 and m.loop_substeps == 0
     assert np.abs(m.speed).max() < 1e-30  # 8 % less a substep: at rest in 1 s
+
+
+@settings(max_examples=200, deadline=None)
+@given(theta0=_legs, speed0=_speeds, target=_legs,
+       dts=st.lists(st.floats(1e-9, 0.000999), min_size=1, max_size=8))
+def test_a_lone_partial_substep_is_the_substep_loop_to_the_bit(
+        theta0: list[float], speed0: list[float], target: list[float], dts: list[float]) -> None:
+    """Steps shorter than a substep (a command a few µs after a read) take a shortcut past
+    the bound; they move the legs exactly as the substep loop does, watchdog clock too.
+    (Within 1e-12 of a whole substep the linear path runs a whole one: not tested here.)"""
+    cfg = MotorConfig()
+    fast, loop = _pair(cfg, theta0, speed0)
+    for m in (fast, loop):
+        m.set_target(target)
+    for dt in dts:
+        for m in (fast, loop):
+            m.step(dt)
+        assert fast.theta.tolist() == loop.theta.tolist()
+        assert fast.speed.tolist() == loop.speed.tolist()
+        assert fast._since_setpoint == loop._since_setpoint
+    assert fast.linear_jumps == 0
+
+
+def test_state_arrays_are_read_only_snapshots() -> None:
+    """theta, speed and target (rad, rad/s) are arrays of shape (3,) that cannot be written
+    in place (that would not reach the model); assigning theta or speed sets the state."""
+    m = MotorModel([0.5, 0.6, 0.7])
+    for a in (m.theta, m.speed, m.target):
+        assert a.shape == (3,) and a.dtype == np.float64
+        with pytest.raises(ValueError):
+            a[0] = 1.0
+    m.speed = np.array([0.1, -0.2, 0.3])
+    m.theta = [0.4, 0.5, 0.6]
+    assert m.speed.tolist() == [0.1, -0.2, 0.3] and m.theta.tolist() == [0.4, 0.5, 0.6]
+    th, sp = m.legs()
+    th[0] = sp[0] = 9.0  # copies
+    assert m.theta.tolist() == [0.4, 0.5, 0.6] and m.speed.tolist() == [0.1, -0.2, 0.3]
+    with pytest.raises(ValueError):
+        m.set_target([0.1, 0.2])

@@ -160,7 +160,8 @@ class TileFirmware:
         bits |= Fault.LIMIT if self.limit else 0
         host = self.trackers[HOST]
         rx_errors = sum(d.bad_frames for d in self.decoders.values())
-        return State(tuple(m.theta.tolist()), tuple(m.speed.tolist()), int(self.mode), int(bits),
+        th, sp = m.legs()
+        return State(tuple(th), tuple(sp), int(self.mode), int(bits),
                      self.last_applied[HOST] or 0, rx_errors & 0xFFFF, host.gaps & 0xFFFF,
                      self.uptime_ms())
 

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.hardware.motor_linear import ABS_SLACK, REL_SLACK, linear_pd
+from tilenode.hardware.motor_substep import pd_once, pd_substeps, substeps_of
 
 Array = NDArray[np.float64]
 
@@ -50,51 +51,27 @@ class MotorConfig:
     watchdog: float = 0.1
 
 
-def _substeps_of(dt: float, sub: float, since: float) -> tuple[int, float, float]:
-    """``dt`` (s) as n full substeps of ``sub`` s and a partial one (s), and the watchdog
-    clock ``since`` advanced substep by substep, exactly as the substep loop adds it."""
-    remaining, n, part = dt, 0, 0.0
-    while remaining > 1e-12:
-        if remaining >= sub:
-            remaining -= sub
-            since += sub
-            n += 1
-        else:
-            since += remaining
-            part = remaining
-            break
-    return n, part, since
+def _three(value: ArrayLike, what: str) -> list[float]:
+    """``value`` as three plain floats; ValueError unless it has shape (3,)."""
+    a = np.asarray(value, float)
+    if a.shape != (3,):
+        raise ValueError(f"motor model: {what} must have shape (3,), not {a.shape}")
+    return a.tolist()
 
 
-def pd_substeps(th: float, sp: float, tg: float, n: int, h: float, stop: bool,
-                lim: tuple[float, float, float, float, float, float]) -> tuple[float, float]:
-    """One leg of the PD cascade (zero integral gains) over ``n`` substeps of ``h`` s:
-    angle ``th`` (rad) and speed ``sp`` (rad/s) towards ``tg`` (rad), or to a stop
-    (``stop``: zero velocity setpoint). ``lim`` = (pos_kp, vel_kp, max_speed, max_accel,
-    theta_min, theta_max). The reference the closed-form paths are checked against."""
-    pkp, vkp, vmax, amax, lo, hi = lim
-    for _ in range(n):
-        if stop:
-            if sp == 0.0 and lo <= th <= hi:
-                break  # nothing moves: every term below is zero
-            v_set = 0.0
-        else:
-            v_set = pkp * (tg - th)
-            v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
-        acc = vkp * (v_set - sp)
-        acc = amax if acc > amax else -amax if acc < -amax else acc
-        sp += acc * h
-        sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
-        th += sp * h
-        if th < lo:
-            th, sp = lo, 0.0
-        elif th > hi:
-            th, sp = hi, 0.0
-    return th, sp
+def _readonly(v: list[float]) -> Array:
+    a = np.array(v)
+    a.flags.writeable = False  # a snapshot: writing into it would not reach the model
+    return a
 
 
 class MotorModel:
-    """Three legs; state ``theta`` (rad) and ``speed`` (rad/s)."""
+    """Three legs; state ``theta`` (rad) and ``speed`` (rad/s).
+
+    The state is kept in plain floats (numpy's per-call cost on three elements is most of
+    a step): :attr:`theta`, :attr:`speed` and :attr:`target` are read-only array
+    snapshots of shape (3,); assigning :attr:`theta` or :attr:`speed` sets the state.
+    """
 
     def __init__(
         self,
@@ -105,12 +82,12 @@ class MotorModel:
         self.config = config or MotorConfig()
         self.geometry = geometry
         start = np.full(3, geometry.theta_min) if theta0 is None else np.asarray(theta0, float)
-        self.theta: Array = np.clip(start, geometry.theta_min, geometry.theta_max).copy()
-        self.speed: Array = np.zeros(3)
-        self.target: Array = self.theta.copy()
+        self._th = _three(np.clip(start, geometry.theta_min, geometry.theta_max), "theta0")
+        self._sp = [0.0, 0.0, 0.0]
+        self._tg = list(self._th)
         self.holding = True
-        self._pos_i = np.zeros(3)
-        self._vel_i = np.zeros(3)
+        self._pos_i = [0.0, 0.0, 0.0]
+        self._vel_i = [0.0, 0.0, 0.0]
         self._since_setpoint = 0.0
         self._stopping = True
         #: zero integral gains take a PD shortcut, equal to the full cascade to the bit
@@ -129,12 +106,42 @@ class MotorModel:
     def _is_pd(self) -> bool:
         return self.config.pos_ki == 0.0 and self.config.vel_ki == 0.0
 
+    @property
+    def theta(self) -> Array:
+        """Leg angles (rad), shape (3,)."""
+        return _readonly(self._th)
+
+    @theta.setter
+    def theta(self, value: ArrayLike) -> None:
+        self._th = _three(value, "theta")
+
+    @property
+    def speed(self) -> Array:
+        """Leg speeds (rad/s), shape (3,)."""
+        return _readonly(self._sp)
+
+    @speed.setter
+    def speed(self, value: ArrayLike) -> None:
+        self._sp = _three(value, "speed")
+
+    @property
+    def target(self) -> Array:
+        """Leg-angle setpoint (rad), shape (3,), within the leg limits."""
+        return _readonly(self._tg)
+
+    def legs(self) -> tuple[list[float], list[float]]:
+        """Copies of the leg angles (rad) and speeds (rad/s) as plain floats."""
+        return list(self._th), list(self._sp)
+
     def set_target(self, theta: ArrayLike) -> None:
-        """New leg-angle setpoint (rad), clamped to the leg limits; resets the watchdog."""
+        """New leg-angle setpoint (rad, shape (3,)), clamped to the leg limits; resets
+        the watchdog."""
         g = self.geometry
-        th = np.asarray(theta, float)
-        self.target = np.array(g.clamp_legs(th.tolist())) if th.shape == (3,) else \
-            np.clip(th, g.theta_min, g.theta_max)
+        lo, hi = g.theta_min, g.theta_max
+        a, b, c = th = _three(theta, "target")
+        # within the limits (as from Backend.command) the clamp would return it unchanged
+        self._tg = th if lo <= a <= hi and lo <= b <= hi and lo <= c <= hi else \
+            g.clamp_legs(th)
         self.holding = False
         self._since_setpoint = 0.0
 
@@ -165,7 +172,7 @@ class MotorModel:
         sub, vkp = cfg.substep, cfg.vel_kp
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
         lim = (cfg.pos_kp, vkp, vmax, amax, lo, hi)
-        n, part, since = _substeps_of(dt, sub, self._since_setpoint)
+        n, part, since = substeps_of(dt, sub, self._since_setpoint)
         self._since_setpoint, self._stopping = since, True
         if part > sub * (1.0 - 1e-12):  # a full substep short by rounding (< 1e-15 s)
             n, part = n + 1, 0.0
@@ -173,7 +180,7 @@ class MotorModel:
         rn = r ** n
         gain = sub * r * (1.0 - rn) / (1.0 - r) if 0.0 < r < 1.0 else 0.0
         th_out, sp_out = [], []
-        for th, sp in zip(self.theta.tolist(), self.speed.tolist(), strict=True):
+        for th, sp in zip(self._th, self._sp, strict=True):
             if sp == 0.0 and lo <= th <= hi:
                 th_out.append(th)
                 sp_out.append(sp)
@@ -190,14 +197,26 @@ class MotorModel:
                 th, sp = pd_substeps(th, sp, th, 1, part, True, lim)
             th_out.append(th)
             sp_out.append(sp)
-        self.theta, self.speed = np.array(th_out), np.array(sp_out)
+        self._th, self._sp = th_out, sp_out
 
     def _step_free(self, dt: float) -> bool:
         """:meth:`step` when no stop falls into ``dt``; False (and nothing done) if one
         does. The substep lengths and the watchdog clock add up exactly as in the loop."""
-        sub = self.config.substep
-        n, part, since = _substeps_of(dt, sub, self._since_setpoint)
-        if since > self.config.watchdog:
+        cfg = self.config
+        sub = cfg.substep
+        if 1e-12 < dt <= sub * (1.0 - 1e-12):  # as substeps_of splits it: one partial
+            since = self._since_setpoint + dt
+            if since > cfg.watchdog:
+                return False
+            self._since_setpoint, self._stopping = since, False
+            g = self.geometry  # no bound needed: straight to the one plain substep
+            lim = (cfg.pos_kp, cfg.vel_kp, cfg.max_speed, cfg.max_accel, g.theta_min,
+                   g.theta_max)
+            self._th, self._sp, ran = pd_once(self._th, self._sp, self._tg, dt, lim)
+            self.loop_substeps += ran
+            return True
+        n, part, since = substeps_of(dt, sub, self._since_setpoint)
+        if since > cfg.watchdog:
             return False
         if n or part:
             self._since_setpoint, self._stopping = since, False
@@ -232,9 +251,8 @@ class MotorModel:
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
         pkp, pki, vkp, vki = cfg.pos_kp, cfg.pos_ki, cfg.vel_kp, cfg.vel_ki
         th_out, sp_out, pi_out, vi_out = [], [], [], []
-        for th, sp, tg, pi, vi in zip(self.theta.tolist(), self.speed.tolist(),
-                                      self.target.tolist(), self._pos_i.tolist(),
-                                      self._vel_i.tolist(), strict=True):
+        for th, sp, tg, pi, vi in zip(self._th, self._sp, self._tg, self._pos_i,
+                                      self._vel_i, strict=True):
             for h, stop, reset in schedule:
                 if reset:
                     pi = vi = 0.0
@@ -263,8 +281,8 @@ class MotorModel:
             sp_out.append(sp)
             pi_out.append(pi)
             vi_out.append(vi)
-        self.theta, self.speed = np.array(th_out), np.array(sp_out)
-        self._pos_i, self._vel_i = np.array(pi_out), np.array(vi_out)
+        self._th, self._sp = th_out, sp_out
+        self._pos_i, self._vel_i = pi_out, vi_out
 
     def _step_pd(self, schedule: list[tuple[float, bool, bool]]) -> None:
         """:meth:`step` for integral gains of zero (the defaults): the same theta and speed
@@ -281,13 +299,12 @@ class MotorModel:
             else:
                 runs.append([h, stop, 1])
         th_out, sp_out = [], []
-        for th, sp, tg in zip(self.theta.tolist(), self.speed.tolist(), self.target.tolist(),
-                              strict=True):
+        for th, sp, tg in zip(self._th, self._sp, self._tg, strict=True):
             for h, stop, count in runs:
                 th, sp = pd_substeps(th, sp, tg, count, h, stop, lim)
             th_out.append(th)
             sp_out.append(sp)
-        self.theta, self.speed = np.array(th_out), np.array(sp_out)
+        self._th, self._sp = th_out, sp_out
 
     #: on the linear path a leg that is not yet clamp-free retries the bound after this
     #: many plain substeps (the check costs about one substep)
@@ -306,8 +323,7 @@ class MotorModel:
         r2c, s_th, facets, powers = lin.r2_const, lin.s_theta, lin.facets, lin.powers
         th_out, sp_out = [], []
         jumps = loops = 0
-        for th, sp, tg in zip(self.theta.tolist(), self.speed.tolist(), self.target.tolist(),
-                              strict=True):
+        for th, sp, tg in zip(self._th, self._sp, self._tg):  # noqa: B905 - see pd_once
             if sp == 0.0 and th == tg:  # at rest on its target: every term below is zero
                 th_out.append(th)
                 sp_out.append(sp)
@@ -315,27 +331,25 @@ class MotorModel:
             room = (tg - lo if tg - lo < hi - tg else hi - tg) * (1.0 - REL_SLACK) - ABS_SLACK
             r2th = (room / s_th) ** 2 if room > 0.0 else -1.0
             r2 = r2c if r2c < r2th else r2th
-            k, h, rest = 0, sub, part
-            while k < n or rest:
-                if k < n:
-                    u = th - tg
-                    z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
-                    z2 = z0 * z0 + z1 * z1
-                    if z2 <= r2 or (facets and z2 <= r2th and all(
-                            -lim <= c0 * u + c1 * sp <= lim for c0, c1, lim in facets)):
-                        p00, p01, p10, p11 = powers.get(n - k) or lin.power(n - k)
-                        th, sp = tg + (p00 * u + p01 * sp), p10 * u + p11 * sp
-                        jumps += 1
-                        k = n
-                        continue
-                    todo = min(recheck, n - k)
-                    k += todo
-                else:
-                    todo, h, rest = 1, rest, 0.0
+            k = 0
+            while k < n:
+                u = th - tg
+                z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
+                z2 = z0 * z0 + z1 * z1
+                if z2 <= r2 or (facets and z2 <= r2th and lin.admits(u, sp)):
+                    p00, p01, p10, p11 = powers.get(n - k) or lin.power(n - k)
+                    th, sp = tg + (p00 * u + p01 * sp), p10 * u + p11 * sp
+                    jumps += 1
+                    break
+                todo = min(recheck, n - k)
+                k += todo
                 loops += todo
-                th, sp = pd_substeps(th, sp, tg, todo, h, False, lim)
+                th, sp = pd_substeps(th, sp, tg, todo, sub, False, lim)
+            if part:
+                loops += 1
+                th, sp = pd_substeps(th, sp, tg, 1, part, False, lim)
             th_out.append(th)
             sp_out.append(sp)
         self.linear_jumps += jumps
         self.loop_substeps += loops
-        self.theta, self.speed = np.array(th_out), np.array(sp_out)
+        self._th, self._sp = th_out, sp_out

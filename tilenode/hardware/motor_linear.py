@@ -52,6 +52,14 @@ class LinearPD:
     powers: dict[int, tuple[float, float, float, float]] = field(
         default_factory=dict, compare=False, hash=False)
 
+    def admits(self, u: float, s: float) -> bool:
+        """Whether e = (u, s) (rad, rad/s) passes every facet (True without facets)."""
+        # a plain loop: all() over a generator costs twice as much per facet
+        for c0, c1, lim in self.facets:  # noqa: SIM110
+            if not -lim <= c0 * u + c1 * s <= lim:
+                return False
+        return True
+
     def power(self, n: int) -> tuple[float, float, float, float]:
         """A^n as (a00, a01, a10, a11)."""
         p = self.powers.get(n)

@@ -66,14 +66,27 @@ class Backend(abc.ABC):
 
     def command(self, theta: ArrayLike) -> Array:
         """Send leg-angle setpoints (rad, shape (3,)); returns what was sent after clamping."""
+        if (type(theta) is tuple or type(theta) is list) and len(theta) == 3:
+            a, b, c = theta
+            # only exact floats: anything else takes numpy's conversion below
+            if type(a) is float and type(b) is float and type(c) is float:
+                return self._command_floats(a, b, c)
         th = np.asarray(theta, dtype=float)
         if th.shape != (3,):
             raise ParamError("theta", th.tolist(), "three finite leg angles in rad")
         a, b, c = th.tolist()
+        return self._command_floats(a, b, c)
+
+    def _command_floats(self, a: float, b: float, c: float) -> Array:
+        """:meth:`command` of three plain floats (rad): refused unless finite, clamped."""
         # plain floats: numpy's isfinite costs more than the rest of the command
         if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             raise ParamError("theta", [a, b, c], "three finite leg angles in rad")
-        th = np.array(self.geometry.clamp_legs([a, b, c]))
+        g = self.geometry
+        lo, hi = g.theta_min, g.theta_max
+        # the clamp returns angles within the limits unchanged: skip its cost for them
+        inside = lo <= a <= hi and lo <= b <= hi and lo <= c <= hi
+        th = np.array([a, b, c] if inside else g.clamp_legs([a, b, c]))
         self._command(th)
         return th
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
@@ -59,8 +60,9 @@ class SimBackend(Backend):
 
     def _read(self) -> LegState:
         self._sync()
+        th, sp = self.model.legs()
         faults = ("watchdog",) if self.model.watchdog_tripped else ()
-        return LegState(self.model.theta.copy(), self.model.speed.copy(), True, faults)
+        return LegState(np.array(th), np.array(sp), True, faults)
 
     def advance(self, dt: float) -> None:
         self.model.step(dt)
