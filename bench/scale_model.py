@@ -6,7 +6,7 @@ defaults, from ``bench/bench_scale.py`` and ``bench/bench_hosts.py``; see docs/s
 Prints, for the layout given, one row per host and one for the coordinator host.
 
 Usage: python bench/scale_model.py [--grid 20x50] [--hosts 2x5] [--rate 50]
-       [--state-rate 20] [--mesh] [--tile-us 400] [--route-us 75]
+       [--state-rate 20] [--mesh] [--tile-us 250] [--route-us 50]
        python bench/scale_model.py --grid 5x9 --hosts 1x3   (the 3-host namespace run)
 """
 
@@ -23,10 +23,10 @@ from tilenode.wire.keys import DIRECTIONS
 
 @dataclass(frozen=True)
 class Costs:
-    """Measured costs (this 2-core VM, load 5-10; docs/scale.md)."""
+    """Measured costs (this 2-core VM; docs/scale.md)."""
 
-    tile_us: float = 375.0  # CPU per tile-tick in a group process, its Zenoh threads included
-    route_us: float = 75.0  # router CPU per message routed (in and out once)
+    tile_us: float = 250.0  # CPU per tile-tick in a group of 50, its Zenoh threads included
+    route_us: float = 50.0  # router CPU per message routed (in and out once), netns hosts
     query_us: float = 400.0  # coordinator CPU per clock-sync query answered
     state_b: float = 602.0  # bytes on the wire per state (516 B payload)
     link_b: float = 205.0  # per link message (109 B payload)
