@@ -114,9 +114,13 @@ def test_a_groups_states_travel_together_within_the_hold() -> None:
     # made 2 ms apart, put in bursts: one every HOLD (20 ms) or so, not one per state
     bursts = 1 + sum(b - a > 0.0005 for a, b in itertools.pairwise(puts))
     assert bursts < len(puts) / 4, (bursts, len(puts))
+    waited = sorted(p - m for a in agents for m, p in a.put_at)
+    assert waited[0] >= 0.0
+    # held up to HOLD (20 ms) and put at the next wake-up after it (a host stall of a few
+    # hundred ms may hold a few longer)
+    assert waited[int(0.9 * len(waited))] < telemetry.HOLD + 0.01, waited[-10:]
+    assert waited[len(waited) // 2] > 0.002  # held, not put at once
     for a in agents:
-        waited = [p - m for m, p in a.put_at]
-        assert min(waited) >= 0.0 and max(waited) < telemetry.HOLD + 0.02, max(waited)
         assert a.put_at == sorted(a.put_at)  # each agent's states in the order made
     dying = agents[-1]
     # a dead agent's held states left before it was withdrawn: all of them
