@@ -50,8 +50,12 @@ class TileGeometry:
     def clamp_legs(self, theta: list[float]) -> list[float]:
         """Three leg angles (rad) clamped to [theta_min, theta_max], in plain floats (the
         per-tick path: ``np.clip`` costs more than the rest of a command); NaN passes
-        through as with ``np.clip``."""
+        through as with ``np.clip``. Angles already within the limits come back as
+        ``theta`` itself (nearly every command: no new list)."""
         lo, hi = self.theta_min, self.theta_max
+        a, b, c = theta
+        if lo <= a <= hi and lo <= b <= hi and lo <= c <= hi:
+            return theta
         return [lo if x < lo else hi if x > hi else x for x in theta]
 
     @cached_property

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.hardware.motor_linear import ABS_SLACK, REL_SLACK, linear_pd
-from tilenode.hardware.motor_substep import pd_once, pd_substeps, substeps_of
+from tilenode.hardware.motor_substep import pd_substeps, substeps_of
 
 Array = NDArray[np.float64]
 
@@ -136,12 +136,7 @@ class MotorModel:
     def set_target(self, theta: ArrayLike) -> None:
         """New leg-angle setpoint (rad, shape (3,)), clamped to the leg limits; resets
         the watchdog."""
-        g = self.geometry
-        lo, hi = g.theta_min, g.theta_max
-        a, b, c = th = _three(theta, "target")
-        # within the limits (as from Backend.command) the clamp would return it unchanged
-        self._tg = th if lo <= a <= hi and lo <= b <= hi and lo <= c <= hi else \
-            g.clamp_legs(th)
+        self._tg = self.geometry.clamp_legs(_three(theta, "target"))
         self.holding = False
         self._since_setpoint = 0.0
 
@@ -204,17 +199,6 @@ class MotorModel:
         does. The substep lengths and the watchdog clock add up exactly as in the loop."""
         cfg = self.config
         sub = cfg.substep
-        if 1e-12 < dt <= sub * (1.0 - 1e-12):  # as substeps_of splits it: one partial
-            since = self._since_setpoint + dt
-            if since > cfg.watchdog:
-                return False
-            self._since_setpoint, self._stopping = since, False
-            g = self.geometry  # no bound needed: straight to the one plain substep
-            lim = (cfg.pos_kp, cfg.vel_kp, cfg.max_speed, cfg.max_accel, g.theta_min,
-                   g.theta_max)
-            self._th, self._sp, ran = pd_once(self._th, self._sp, self._tg, dt, lim)
-            self.loop_substeps += ran
-            return True
         n, part, since = substeps_of(dt, sub, self._since_setpoint)
         if since > cfg.watchdog:
             return False
@@ -323,14 +307,16 @@ class MotorModel:
         r2c, s_th, facets, powers = lin.r2_const, lin.s_theta, lin.facets, lin.powers
         th_out, sp_out = [], []
         jumps = loops = 0
-        for th, sp, tg in zip(self._th, self._sp, self._tg):  # noqa: B905 - see pd_once
+        for th, sp, tg in zip(self._th, self._sp, self._tg):  # noqa: B905 - three legs; strict=True costs a third of the arithmetic
             if sp == 0.0 and th == tg:  # at rest on its target: every term below is zero
                 th_out.append(th)
                 sp_out.append(sp)
                 continue
-            room = (tg - lo if tg - lo < hi - tg else hi - tg) * (1.0 - REL_SLACK) - ABS_SLACK
-            r2th = (room / s_th) ** 2 if room > 0.0 else -1.0
-            r2 = r2c if r2c < r2th else r2th
+            if n:  # the bound on a clamp-free run (a lone partial substep needs none)
+                room = (tg - lo if tg - lo < hi - tg else hi - tg) * (1.0 - REL_SLACK) - \
+                    ABS_SLACK
+                r2th = (room / s_th) ** 2 if room > 0.0 else -1.0
+                r2 = r2c if r2c < r2th else r2th
             k = 0
             while k < n:
                 u = th - tg

@@ -49,34 +49,3 @@ def pd_substeps(th: float, sp: float, tg: float, n: int, h: float, stop: bool,
             th, sp = hi, 0.0
     return th, sp
 
-
-def pd_once(ths: list[float], sps: list[float], tgs: list[float], h: float,
-            lim: Limits) -> tuple[list[float], list[float], int]:
-    """One substep of ``h`` s towards ``tgs`` (rad, no stop) of each leg not at rest on
-    its target (nothing would move those): angles ``ths`` (rad) and speeds ``sps``
-    (rad/s) exactly as :func:`pd_substeps` with n = 1 moves them. Returns angles, speeds
-    and the number of legs run."""
-    pkp, vkp, vmax, amax, lo, hi = lim
-    th_out, sp_out, ran = [], [], 0
-    # three legs by construction; strict=True would cost a third of the arithmetic
-    for th, sp, tg in zip(ths, sps, tgs):  # noqa: B905
-        if sp == 0.0 and th == tg:
-            th_out.append(th)
-            sp_out.append(sp)
-            continue
-        ran += 1
-        # the loop body of pd_substeps inlined: the call costs as much as the arithmetic
-        v_set = pkp * (tg - th)
-        v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
-        acc = vkp * (v_set - sp)
-        acc = amax if acc > amax else -amax if acc < -amax else acc
-        sp += acc * h
-        sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
-        th += sp * h
-        if th < lo:
-            th, sp = lo, 0.0
-        elif th > hi:
-            th, sp = hi, 0.0
-        th_out.append(th)
-        sp_out.append(sp)
-    return th_out, sp_out, ran

@@ -82,11 +82,7 @@ class Backend(abc.ABC):
         # plain floats: numpy's isfinite costs more than the rest of the command
         if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             raise ParamError("theta", [a, b, c], "three finite leg angles in rad")
-        g = self.geometry
-        lo, hi = g.theta_min, g.theta_max
-        # the clamp returns angles within the limits unchanged: skip its cost for them
-        inside = lo <= a <= hi and lo <= b <= hi and lo <= c <= hi
-        th = np.array([a, b, c] if inside else g.clamp_legs([a, b, c]))
+        th = np.array(self.geometry.clamp_legs([a, b, c]))
         self._command(th)
         return th
 
