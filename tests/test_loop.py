@@ -98,7 +98,7 @@ class StatingAgent(FakeAgent):
         made = self.clock()
         put = lambda _payload, made=made: self.put_at.append((made, self.clock()))  # noqa: E731
         if self.telemetry is not None:
-            self.telemetry.add(put, b"state", made)
+            self.telemetry.add(put, b"state")
         else:
             put(b"state")
         return True
@@ -127,13 +127,34 @@ def test_a_groups_states_travel_together_within_the_hold() -> None:
     assert dying.withdrawn and len(dying.put_at) == 8
 
 
+def test_a_skewed_agent_clock_does_not_hold_a_groups_states() -> None:
+    # fault injection skews an agent's clock (another host's, hours off); the hold counts
+    # on the process's clock, so the group's states still go out every HOLD or so
+    period = 0.02
+    agents = [StatingAgent(period, 0.01 + k * period / 4) for k in range(4)]
+    skewed = agents[0]
+    skewed.clock = lambda: time.monotonic() + 3600.0
+    skewed.deadline += 3600.0
+    asyncio.run(_run(agents, 0.4))
+    for a in agents:
+        waited = sorted(p - m for m, p in a.put_at)
+        assert len(waited) > 10 and waited[len(waited) // 2] < telemetry.HOLD + 0.01, \
+            waited[-5:]
+
+
 def test_telemetry_puts_in_order_once_the_oldest_has_waited() -> None:
-    t = telemetry.Telemetry(hold=0.02)
+    now = [0.0]
+    t = telemetry.Telemetry(lambda: now[0], hold=0.02)
     out: list[bytes] = []
-    assert not t.due(0.0)
-    t.add(out.append, b"a", 1.000)
-    t.add(out.append, b"b", 1.015)
-    assert not t.due(1.019) and out == []
-    assert t.due(1.020)
+    assert not t.due()
+    now[0] = 1.000
+    t.add(out.append, b"a")
+    now[0] = 1.015
+    t.add(out.append, b"b")
+    now[0] = 1.019
+    assert not t.due() and out == []
+    now[0] = 1.020
+    assert t.due()
     t.flush()
-    assert out == [b"a", b"b"] and not t.due(5.0)
+    now[0] = 5.0
+    assert out == [b"a", b"b"] and not t.due()

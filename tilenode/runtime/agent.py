@@ -185,14 +185,14 @@ class Agent:
             self.backend.command(out.theta)
         elif out.hold:
             self.backend.hold()
-        self._send(out, now)
+        self._send(out)
         return out
 
-    def _send(self, out: TickOutput, now: float) -> None:
+    def _send(self, out: TickOutput) -> None:
         pubs, telemetry, state_key = self._pubs, self.telemetry, self.node.state_key
         for key, payload in out.puts:
             if telemetry is not None and key == state_key:
-                telemetry.add(pubs[key].put, payload, now)
+                telemetry.add(pubs[key].put, payload)
             else:
                 pubs[key].put(payload)
         t = self._transport

@@ -42,8 +42,6 @@ async def drive(agents: list[Agent], transports: list[Transport], stop: asyncio.
             a.attach(t)
             a.begin()
         await _ticks(live, stop)
-        for a, _ in live:  # the ramp to rest puts its states at once
-            a.telemetry = None
         await asyncio.gather(*(a.shutdown() for a, _ in live))
     finally:
         for a, t in live:
@@ -61,7 +59,7 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
     mono = time.monotonic
     coalesce = COALESCE if len(live) > 1 else 0.0
     # a lone agent's puts leave together already (one tick's); a group's states are held
-    telemetry = Telemetry() if len(live) > 1 else None
+    telemetry = Telemetry(mono) if len(live) > 1 else None
     for a, _ in live:
         a.telemetry = telemetry
     # deadlines on the process's monotonic clock (an agent's own clock may be skewed)
@@ -87,10 +85,12 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
                     telemetry.flush()
                 live.remove((a, t))
                 await _withdraw(a, t)
-        if telemetry is not None and telemetry.due(mono()):
+        if telemetry is not None and telemetry.due():
             telemetry.flush()
     if telemetry is not None:
         telemetry.flush()
+        for a, _ in live:  # the ramp to rest puts its states at once
+            a.telemetry = None
 
 
 async def run_agents(agents: list[Agent], options: ZenohOptions, stop: asyncio.Event, *,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 
 #: s a state of a grouped agent may wait, so that the process's states travel together
@@ -21,20 +22,22 @@ class Telemetry:
     nothing a tile relies on; link messages are never held.
     """
 
-    def __init__(self, hold: float = HOLD) -> None:
-        self.hold = hold
+    def __init__(self, clock: Callable[[], float] = time.monotonic, hold: float = HOLD) -> None:
+        """``clock``: the process's monotonic clock (s), not an agent's, which fault
+        injection may skew."""
+        self.clock, self.hold = clock, hold
         self._held: list[tuple[Callable[[bytes], None], bytes]] = []
         self._since = math.inf
 
-    def add(self, put: Callable[[bytes], None], payload: bytes, now: float) -> None:
-        """Hold one put (``put(payload)`` later) made at ``now`` (s, the loop's clock)."""
+    def add(self, put: Callable[[bytes], None], payload: bytes) -> None:
+        """Hold one put (``put(payload)`` later)."""
         if not self._held:
-            self._since = now
+            self._since = self.clock()
         self._held.append((put, payload))
 
-    def due(self, now: float) -> bool:
+    def due(self) -> bool:
         """True once the oldest held put has waited ``hold`` s."""
-        return now - self._since >= self.hold
+        return self.clock() - self._since >= self.hold
 
     def flush(self) -> None:
         """Put everything held, in the order it was added."""
