@@ -111,9 +111,7 @@ class MemoryHub:
 
     def route(self, key: str, payload: bytes, kind: str = "put") -> None:
         """Deliver a put (or delete) on ``key`` to every matching subscription."""
-        routes = self._cache.get(key)
-        if routes is None:
-            routes = self._routes(key)
+        routes = self._routes(key)
         if self.deferred or self.drop is not None:
             for r in routes:
                 self._send(r.owner, r.sink, key, payload, kind)
