@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 import pytest
 
+from tilenode.cli import group
 from tilenode.cli.agent import build_parser, make_config
+from tilenode.core.arrayspec import ArraySpec, grid_tiles
 from tilenode.hardware.backends.sim import SimBackend
+from tilenode.node.config import BORDER_CLUSTER, border_phases, checkerboard_phase
 from tilenode.runtime.agent import Agent
 
 pytestmark = pytest.mark.timeout(30)
@@ -39,3 +44,33 @@ def test_a_lone_tile_ticks_on_its_checkerboard_phase_and_a_group_spreads() -> No
     assert phase("1,0", "--tick-phase", "0.25") == 0.25  # the flag wins
     # in a group: spread by id, as the virtual bus and the loop's wake-ups expect
     assert phase("1,1", alone=False) not in (0.0, 0.5)
+
+
+def test_a_groups_border_tiles_tick_together_in_clusters_and_the_rest_spread() -> None:
+    array = ArraySpec(tiles=grid_tiles(10, 10))  # ids 1..10 on j = 0, 11..20 on j = 1, ...
+    phases = border_phases(array, range(1, 51))  # the rows j = 0..4
+    # the tiles with a link to the other process (row j = 4), none inside
+    assert sorted(phases) == list(range(41, 51))
+    # on their checkerboard phase: five a colour, ticking together
+    assert {t: p for t, p in phases.items()} == {
+        t: checkerboard_phase(array.tiles[t]) for t in range(41, 51)}
+    # a longer border: clusters of at most BORDER_CLUSTER a phase, within its colour's half
+    wide = ArraySpec(tiles=grid_tiles(2, 40))  # 40 tiles a row
+    ph = border_phases(wide, range(1, 41))
+    assert len(ph) == 40
+    count = Counter(ph.values())
+    assert max(count.values()) == BORDER_CLUSTER and len(count) == 6
+    for t, p in ph.items():
+        lo = checkerboard_phase(wide.tiles[t])
+        assert lo <= p < lo + 0.5
+    # a lone process: no border
+    assert border_phases(array, range(1, 101)) == {}
+    # what `tilenode group` runs: border tiles on their phase, the rest spread by id;
+    # --tick-phase wins
+    args = group.build_parser().parse_args(["--grid", "10x10", "--tiles", "1-50"])
+    ran = {c.tile_id: c.node().phase for c in group.agent_configs(args, array)}
+    assert all(ran[t] == phases[t] for t in phases)
+    assert len({ran[t] for t in range(1, 41)}) == 40
+    args = group.build_parser().parse_args(["--grid", "10x10", "--tiles", "1-50",
+                                            "--tick-phase", "0.25"])
+    assert {c.node().phase for c in group.agent_configs(args, array)} == {0.25}

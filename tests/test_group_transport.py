@@ -188,3 +188,31 @@ def test_agents_of_a_process_share_clock_sync_queries() -> None:
     # a skewed agent's receive stamps are not the process's: it is never shared
     ts[3].query(K.clock_sync, boxes[3].push, b"t3")
     assert asked[-1] == b"t3" and len(asked) == 3
+
+
+def test_an_agents_links_out_of_the_process_wait_in_the_outbox_the_rest_go_at_once() -> None:
+    from tilenode.hardware.backends.sim import SimBackend
+    from tilenode.node.config import TickOutput
+    from tilenode.runtime.agent import Agent, AgentConfig
+
+    clock = _Clock()
+    net = MemoryHub(clock)  # stands for Zenoh
+    t1, _ = group_transports([net.transport(1), net.transport(2)], [1, 2],
+                             [(0, 0), (1, 0)], hub=MemoryHub(clock))
+    agent = Agent(AgentConfig(tile_id=1, index=(0, 0), array=SPEC), SimBackend(), clock)
+    agent.attach(t1)
+    east, north = K.link((0, 0), "E"), K.link((0, 0), "N")  # to tile 2 (here), 4 (away)
+    got_e, got_n = Inbox(), Inbox()
+    t1.local.subscribe(east, got_e.push)
+    net.transport(4).subscribe(north, got_n.push)
+    agent.outbox = []
+    agent._send(TickOutput(None, False, [(east, b"e"), (north, b"n")], []))
+    assert [m.payload for m in got_e.drain()] == [b"e"]  # in memory: at once
+    assert got_n.drain() == [] and len(agent.outbox) == 1  # leaving: waits
+    for put, payload in agent.outbox:
+        put(payload)
+    assert [m.payload for m in got_n.drain()] == [b"n"]
+    agent.outbox = None  # alone in its process: everything at once
+    agent._send(TickOutput(None, False, [(north, b"n2")], []))
+    assert [m.payload for m in got_n.drain()] == [b"n2"]
+    t1.close()

@@ -158,3 +158,53 @@ def test_telemetry_puts_in_order_once_the_oldest_has_waited() -> None:
     t.flush()
     now[0] = 5.0
     assert out == [b"a", b"b"] and not t.due()
+
+
+class LinkingAgent(FakeAgent):
+    """A FakeAgent whose tick takes ``work`` s of CPU and puts a link message, through the
+    loop's outbox when given (the links that leave the process)."""
+
+    def __init__(self, period: float, phase: float, die_after: int | None = None,
+                 work: float = 0.0002) -> None:
+        super().__init__(period, phase, die_after)
+        self.outbox = None
+        self.work = work
+        self.put_at: list[tuple[float, float]] = []  # (made, put)
+
+    def tick_due(self) -> bool:
+        if not super().tick_due():
+            return False
+        end = time.perf_counter() + self.work
+        while time.perf_counter() < end:
+            pass
+        made = self.clock()
+        put = lambda _payload, made=made: self.put_at.append((made, self.clock()))  # noqa: E731
+        if self.outbox is not None:
+            self.outbox.append((put, b"link"))
+        else:
+            put(b"link")
+        return True
+
+
+def test_a_groups_links_out_of_the_process_go_together_once_no_tick_is_due() -> None:
+    period = 0.02
+    # four clusters of four tiles on one phase each (a tile's tick: 0.2 ms of CPU)
+    agents = [LinkingAgent(period, 0.01 + c * 0.005 + k * 1e-5) for c in range(4)
+              for k in range(4)]
+    agents.append(LinkingAgent(period, 0.01 + 2e-5, die_after=6))
+    asyncio.run(_run(agents, 0.6))
+    puts = sorted(p for a in agents for _, p in a.put_at)
+    assert len(puts) > 300
+    # made 0.2 ms apart, put back to back: about one burst per cluster and period
+    bursts = 1 + sum(b - a > 0.0001 for a, b in itertools.pairwise(puts))
+    assert bursts < 0.4 * len(puts), (bursts, len(puts))
+    waited = sorted(p - m for a in agents for m, p in a.put_at)
+    assert waited[0] >= 0.0
+    # held while the cluster's other ticks ran (up to 0.8 ms), not longer than LINK_HOLD
+    # but for a host stall
+    assert waited[len(waited) // 2] > 0.0001, waited[:10]
+    assert waited[int(0.9 * len(waited))] < loop.LINK_HOLD + 0.001, waited[-10:]
+    for a in agents:
+        assert a.put_at == sorted(a.put_at)
+    dying = agents[-1]
+    assert dying.withdrawn and len(dying.put_at) == 6  # what it put left before it went

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
+from typing import TYPE_CHECKING
 
 from tilenode.cli.agent import add_agent_options
 from tilenode.cli.common import (
@@ -28,6 +29,10 @@ from tilenode.cli.common import (
     setup_logging,
 )
 from tilenode.runtime.zconfig import add_zenoh_args, options_from_args
+
+if TYPE_CHECKING:
+    from tilenode.core.arrayspec import ArraySpec
+    from tilenode.runtime.agent import AgentConfig
 
 
 def parse_ids(text: str) -> list[int]:
@@ -78,12 +83,37 @@ def _deaths(specs: list[str], ids: list[int], array_ids: set[int]) -> dict[int, 
     return out
 
 
-def _run(args: argparse.Namespace) -> int:
+def agent_configs(args: argparse.Namespace, array: ArraySpec) -> list[AgentConfig]:
+    """The configurations of the group's agents (``--tiles`` of ``array``): a tile with a
+    link to another process on its border phase unless ``--tick-phase`` is given
+    (:func:`~tilenode.node.config.border_phases`), the rest spread by id."""
     import dataclasses
+
+    from tilenode.cli.agent import make_config
+    from tilenode.node.config import border_phases
+
+    ids = parse_ids(args.tiles)
+    unknown = [i for i in ids if i not in array.tiles]
+    if unknown:
+        raise CliError(f"--tiles: ids {unknown} are not in the array (1..{max(array.tiles)})")
+    deaths = _deaths(args.test_die, ids, set(array.tiles))
+    phases = border_phases(array, ids) if args.tick_phase is None and \
+        not args.links_over_zenoh else {}
+    configs = []
+    for i in ids:
+        c = make_config(args, i, array.tiles[i], array, alone=False)
+        if i in phases:
+            c = dataclasses.replace(c, tick_phase=phases[i])
+        if i in deaths:
+            c = dataclasses.replace(c, faults=dataclasses.replace(c.faults, die_at=deaths[i]))
+        configs.append(c)
+    return configs
+
+
+def _run(args: argparse.Namespace) -> int:
     import time
 
     from tilenode.analysis import kinematics
-    from tilenode.cli.agent import make_config
     from tilenode.hardware.backends.sim import SimBackend
     from tilenode.runtime.agent import Agent
     from tilenode.runtime.loop import run_agents
@@ -92,15 +122,8 @@ def _run(args: argparse.Namespace) -> int:
     array = array_from_args(args)
     if not array.tiles:
         raise CliError("tilenode group needs --grid (or an --array file listing tiles)")
-    ids = parse_ids(args.tiles)
-    unknown = [i for i in ids if i not in array.tiles]
-    if unknown:
-        raise CliError(f"--tiles: ids {unknown} are not in the array (1..{max(array.tiles)})")
     opts = options_from_args(args)
-    deaths = _deaths(args.test_die, ids, set(array.tiles))
-    configs = [make_config(args, i, array.tiles[i], array, alone=False) for i in ids]
-    configs = [dataclasses.replace(c, faults=dataclasses.replace(
-        c.faults, die_at=deaths[c.tile_id])) if c.tile_id in deaths else c for c in configs]
+    configs = agent_configs(args, array)
     theta0, _ = kinematics.inverse(list(configs[0].control.rest))
     agents = [Agent(c, SimBackend(theta0=theta0, clock=time.monotonic)) for c in configs]
 

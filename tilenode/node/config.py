@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -12,6 +13,8 @@ from tilenode.node.control import ControlConfig, Legs
 
 #: golden-ratio steps spread tiles' tick phases over the period by id
 _GOLDEN = 0.6180339887498949
+#: most tiles of a group, of one checkerboard colour, that share a border phase
+BORDER_CLUSTER = 8
 
 
 def checkerboard_phase(index: Index) -> float:
@@ -24,6 +27,34 @@ def checkerboard_phase(index: Index) -> float:
     default of ``tilenode agent``, one tile a process.
     """
     return 0.5 * ((index[0] + index[1]) % 2)
+
+
+def border_phases(array: ArraySpec, hosted: Iterable[int]) -> dict[int, float]:
+    """Tick phases (fractions of the period) for the tiles of one process (``hosted``: tile
+    ids of ``array``) that have a link to a tile of another process: tile id → phase.
+
+    Such a border tile puts a link message through Zenoh every tick. A put made alone
+    wakes Zenoh's send thread, the router's and the receiver's once per message; puts made
+    one after another share those wake-ups (see :mod:`tilenode.runtime.loop`). So border
+    tiles tick together: on their :func:`checkerboard_phase` (the tiles facing them across
+    the border, of the other colour, then tick together half a period away), in clusters
+    of at most :data:`BORDER_CLUSTER` by id, each further cluster of a colour moved along
+    its half of the period by golden-ratio steps (a cluster's ticks run back to back, so
+    a bigger one would make its last tile late). Tiles inside the process are not in the
+    result (they keep the spread by id).
+    """
+    here = {tid: array.tiles[tid] for tid in hosted}
+    inside = set(here.values())
+    border = sorted(tid for tid, idx in here.items()
+                    if any(ln.neighbour not in inside
+                           for ln in array.links_of(idx, known_only=True).values()))
+    out: dict[int, float] = {}
+    rank = [0, 0]
+    for tid in border:
+        colour = (here[tid][0] + here[tid][1]) % 2
+        k, rank[colour] = rank[colour] // BORDER_CLUSTER, rank[colour] + 1
+        out[tid] = 0.5 * colour + 0.5 * ((k * _GOLDEN) % 1.0)
+    return out
 
 
 @dataclass(frozen=True)

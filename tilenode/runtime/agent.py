@@ -112,6 +112,10 @@ class Agent:
         #: where this agent's state puts wait to travel with its process's others (set by
         #: the loop of a group; None: put at once)
         self.telemetry: Telemetry | None = None
+        #: where this agent's link puts that leave the process wait until the loop has run
+        #: the ticks of its wake-up (set by the loop of a group; None: put at once)
+        self.outbox: list[tuple[Callable[[bytes], None], bytes]] | None = None
+        self._leaving: frozenset[str] = frozenset()
 
     @property
     def tick_phase(self) -> float:
@@ -132,6 +136,7 @@ class Agent:
         # loop's thread, one write per put; otherwise Zenoh's tx thread sends a tick's puts
         # together (10 tile processes at 100 Hz: 4.9-5.6 instead of 5.6-6.5 % of a core each)
         self._pubs = {key: t.publisher(key) for key in node.publishes}
+        self._leaving = frozenset(k for k in node.link_keys.values() if not t.in_process(k))
         for key in node.tokens:
             t.token(key)
 
@@ -190,9 +195,12 @@ class Agent:
 
     def _send(self, out: TickOutput) -> None:
         pubs, telemetry, state_key = self._pubs, self.telemetry, self.node.state_key
+        outbox, leaving = self.outbox, self._leaving
         for key, payload in out.puts:
             if telemetry is not None and key == state_key:
                 telemetry.add(pubs[key].put, payload)
+            elif outbox is not None and key in leaving:
+                outbox.append((pubs[key].put, payload))
             else:
                 pubs[key].put(payload)
         t = self._transport

@@ -248,6 +248,9 @@ class GroupTransport(Transport):
     def listened(self, publisher: Publisher) -> Callable[[], bool]:
         return self.remote.listened(publisher)
 
+    def in_process(self, key: str) -> bool:
+        return key in self.routes.ports
+
     def close(self) -> None:
         for h in self._shared:
             h.undeclare()

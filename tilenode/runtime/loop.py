@@ -10,7 +10,12 @@ signals: a stop is seen within that.
 Agents of a group spread their deadlines over the period (by tile id), a few hundred µs
 apart at 50 agents and 50 Hz. Waking for each would cost more than the ticks' own work:
 ticks due within :data:`COALESCE` s of each other run in one wake-up (each a little late,
-never early).
+never early). The link messages a group's ticks put through Zenoh (to tiles of other
+processes) wait until no tick is due (at most :data:`LINK_HOLD` s) and then go one after
+another: a put
+made alone wakes Zenoh's send thread (a system call, tens of µs here), the router's and
+the receiver's, puts made together share those wake-ups. The tiles with such links tick
+together for that (:func:`~tilenode.node.config.border_phases`).
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import asyncio
 import contextlib
 import heapq
 import time
+from collections.abc import Callable
 
 from tilenode.runtime.agent import Agent
 from tilenode.runtime.telemetry import Telemetry
@@ -29,6 +35,8 @@ from tilenode.runtime.zconfig import ZenohOptions
 YIELD_PERIOD = 0.05
 #: s: a group's ticks due this close together share one wake-up (a lone agent: none)
 COALESCE = 0.001
+#: s a group's link put to another process waits at most while ticks keep falling due
+LINK_HOLD = 0.002
 
 
 async def drive(agents: list[Agent], transports: list[Transport], stop: asyncio.Event) -> None:
@@ -60,9 +68,11 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
     coalesce = COALESCE if len(live) > 1 else 0.0
     # a lone agent's puts leave together already (one tick's); a group's states are held
     telemetry = Telemetry(mono) if len(live) > 1 else None
+    outbox: list[tuple[Callable[[bytes], None], bytes]] | None = [] if len(live) > 1 else None
     for a, _ in live:
-        a.telemetry = telemetry
+        a.telemetry, a.outbox = telemetry, outbox
     # deadlines on the process's monotonic clock (an agent's own clock may be skewed)
+    held_since = 0.0  # when the oldest link in the outbox was put (process clock, s)
     heap = [(mono() + a.due_in(), n, a, t) for n, (a, t) in enumerate(live)]
     heapq.heapify(heap)
     next_yield = mono() + YIELD_PERIOD
@@ -78,19 +88,36 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
             continue
         while heap and heap[0][0] <= now:
             _, n, a, t = heapq.heappop(heap)
+            if outbox is not None and not outbox:
+                held_since = now
             if a.tick_due():
                 heapq.heappush(heap, (mono() + a.due_in(), n, a, t))
-            else:  # died: withdrawn at once, no ramp (its states so far go first)
+            else:  # died: withdrawn at once, no ramp (what it put so far goes first)
+                if outbox:
+                    _put_all(outbox)
                 if telemetry is not None:
                     telemetry.flush()
                 live.remove((a, t))
                 await _withdraw(a, t)
+        # links leave when no tick is due any more (the ticks that fell due meanwhile run
+        # first, without a sleep), or once the oldest has waited LINK_HOLD s
+        if outbox and (not heap or heap[0][0] > mono() or mono() - held_since >= LINK_HOLD):
+            _put_all(outbox)
         if telemetry is not None and telemetry.due():
             telemetry.flush()
+    if outbox:
+        _put_all(outbox)
     if telemetry is not None:
         telemetry.flush()
-        for a, _ in live:  # the ramp to rest puts its states at once
-            a.telemetry = None
+    for a, _ in live:  # the ramp to rest puts at once
+        a.telemetry = a.outbox = None
+
+
+def _put_all(held: list[tuple[Callable[[bytes], None], bytes]]) -> None:
+    """Put ``held`` in order and empty it."""
+    for put, payload in held:
+        put(payload)
+    held.clear()
 
 
 async def run_agents(agents: list[Agent], options: ZenohOptions, stop: asyncio.Event, *,

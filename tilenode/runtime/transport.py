@@ -114,6 +114,11 @@ class Transport(ABC):
         now (a put nobody hears can be skipped). Default: always (unknown)."""
         return _always
 
+    def in_process(self, key: str) -> bool:
+        """True when a put on ``key`` reaches its subscribers without leaving the process
+        (the links between the agents of a group). Default: False."""
+        return False
+
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release everything the transport declared."""
 
