@@ -50,6 +50,11 @@ class ClockSync:
         # bounds() depends only on the observations: kept until the next one (the agent asks
         # for it twice a tick, for the offset and for the published uncertainty)
         self._bounds: tuple[float | None, float | None] | None = None
+        # its parts, kept across one-way messages (a few a second, each changing only the
+        # window's maximum): the largest sample offset (None: rescan) and the exchanges'
+        # (lower, upper) bounds (None: recompute, after an exchange)
+        self._sample_max: float | None = None
+        self._exchange_bounds: tuple[float | None, float | None] | None = None
 
     @property
     def synced(self) -> bool:
@@ -65,6 +70,8 @@ class ClockSync:
         if epoch is not None and epoch != self.epoch:
             self._samples.clear()
             self._exchanges.clear()
+            self._sample_max = None
+            self._exchange_bounds = None
             self.epoch = epoch
             if self.offset is not None and abs((array_time - received) - self.offset) > \
                     self.config.step_limit:
@@ -87,7 +94,12 @@ class ClockSync:
             self._disagree = 0
             return False
         self._disagree = 0
-        self._samples.append((received, raw))
+        samples, smax = self._samples, self._sample_max
+        if smax is not None:
+            # the window's maximum stays known unless the sample leaving the window was it
+            self._sample_max = None if len(samples) == samples.maxlen and \
+                samples[0][1] >= smax else max(smax, raw)
+        samples.append((received, raw))
         if self.offset is None:
             self.offset = max(r for _, r in self._samples)
             self._last_update = received
@@ -102,6 +114,7 @@ class ClockSync:
         most half the round trip; the exchange with the shortest round trip wins.
         """
         self._bounds = None
+        self._exchange_bounds = None
         rtt = received - sent
         if not (0.0 <= rtt < 1.0):
             return
@@ -124,12 +137,22 @@ class ClockSync:
         """
         if self._bounds is not None:
             return self._bounds
-        lows = [r for _, r in self._samples]
-        ups = []
-        for rtt, est, _ in self._recent_exchanges():
-            lows.append(est - 0.5 * rtt)
-            ups.append(est + 0.5 * rtt)
-        self._bounds = (max(lows) if lows else None), (min(ups) if ups else None)
+        smax = self._sample_max
+        if smax is None and self._samples:
+            smax = self._sample_max = max([r for _, r in self._samples])
+        ex = self._exchange_bounds
+        if ex is None:
+            lows, ups = [], []
+            for rtt, est, _ in self._recent_exchanges():
+                lows.append(est - 0.5 * rtt)
+                ups.append(est + 0.5 * rtt)
+            ex = self._exchange_bounds = (max(lows) if lows else None), \
+                (min(ups) if ups else None)
+        ex_low, up = ex
+        # the offsets are finite (the messages' times are): the maximum of the union is the
+        # maximum of the parts' maxima
+        low = smax if ex_low is None else ex_low if smax is None else max(smax, ex_low)
+        self._bounds = low, up
         return self._bounds
 
     def estimate(self) -> float | None:

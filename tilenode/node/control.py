@@ -240,8 +240,10 @@ class Controller:
 
         ``meas_pose`` is forward(theta_meas) if the caller has it already.
         """
-        target = self.pattern_pose(t)
-        version = self.versions.version
+        versions = self.versions
+        target = versions.pose(t)
+        cur = versions.current
+        version = cur.version if cur else 0
         theta_meas = floats3(theta_meas)
         if meas_pose is None:
             meas_pose = self._forward(theta_meas)
@@ -329,7 +331,7 @@ class Controller:
             if not any(sp):
                 return self.cmd
             return self._forward(tracking.brake(th, sp, dt, cfg.max_accel))
-        nxt = self.pattern_pose_peek(t + dt)
+        nxt = self.versions.peek(t + dt)
         goal = None if nxt is None else self._ik(nxt, keep=True)
         if nxt is None or goal is None:
             return self._forward(tracking.brake(th, sp, dt, cfg.max_accel))

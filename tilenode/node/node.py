@@ -20,8 +20,9 @@ from tilenode.errors import ParamError
 from tilenode.hardware.backends.base import LegState
 from tilenode.node.clocksync import ClockSync
 from tilenode.node.config import NodeConfig, TickOutput
-from tilenode.node.control import ACTIVE, FAULT, HOLD, Controller
+from tilenode.node.control import ACTIVE, FAULT, HOLD, Controller, TickResult
 from tilenode.node.neighbours import NeighbourTable
+from tilenode.node.statemsg import state_message
 from tilenode.runtime.transport import Message
 from tilenode.wire.keys import OPPOSITE, Keys
 from tilenode.wire.messages import (
@@ -33,7 +34,6 @@ from tilenode.wire.messages import (
     PatternMessage,
     SyncReply,
     SyncRequest,
-    TileState,
     decode,
     encode,
 )
@@ -89,6 +89,10 @@ class TileNode:
         self._state_period = 1.0 / rate if 0 < rate < config.control.rate_hz else 0.0
         self._next_state = float("-inf")
         self._state_sig: tuple[object, ...] | None = None
+        self._dt = 1.0 / config.control.rate_hz  # s, the control period
+        # s of own stall beyond which silence proves nothing (clock, neighbours)
+        self._clock_starved = 0.5 * self.sync.config.timeout
+        self._neighbour_starved = 0.5 * config.neighbour_timeout
 
     # ----- what the runtime declares ------------------------------------------
     @property
@@ -126,7 +130,7 @@ class TileNode:
         queries: list[tuple[str, bytes | None]] = []
         self.lateness = lateness
         self._legs = legs
-        dt = 1.0 / self.config.control.rate_hz
+        dt = self._dt
         if not self._asked_pattern:
             self._asked_pattern = True
             queries.append((self.keys.pattern, None))
@@ -165,8 +169,9 @@ class TileNode:
         dt_eff = dt if self._last_now is None else min(max(now - self._last_now, 0.25 * dt),
                                                        3 * dt)
         self._last_now = now
-        live = {d: nb for d, nb in self.neighbours.items() if d in self.links}
-        res = c.tick(t, dt_eff, theta, live, meas)
+        # the table holds only this tile's link directions (heard through its ports), and
+        # the controller reads it within the tick
+        res = c.tick(t, dt_eff, theta, self.neighbours, meas)
         self.stats["ticks"] += 1
         if res.theta is not None:
             self._last_cmd = (res.cmd, now)
@@ -223,7 +228,7 @@ class TileNode:
         # long gap since the last tick (a stall inside the previous tick)
         starved = self.lateness if self._last_now is None else max(
             self.lateness, now - self._last_now - dt)
-        if starved > 0.5 * self.sync.config.timeout:
+        if starved > self._clock_starved:
             # silence during our own stall proves nothing (the coordinator's messages may
             # still be in the transport's queues): give it a whole timeout from now
             self._clock_quiet_from = now
@@ -237,7 +242,7 @@ class TileNode:
             return
         if c.mode != ACTIVE:
             return
-        if starved > 0.5 * self.config.neighbour_timeout:
+        if starved > self._neighbour_starved:
             return  # we were starved ourselves: silence now says nothing about the neighbours
         lost = self.neighbours.lost(self.expected, now)
         if lost is not None:
@@ -249,7 +254,21 @@ class TileNode:
         try:
             d = self._facing.get(msg.key)
             if d is not None:  # the neighbour links: nearly every message, so first
-                self._on_link(d, decode(LinkShare, msg.payload), msg.received, puts)
+                share = decode(LinkShare, msg.payload)
+                if share.fwd is not None:
+                    # a forwarded command travels alone (no poses): it says nothing about
+                    # the neighbour's pose and must not be rejected for lacking one
+                    self._on_forward(d, share.fwd, msg.received, puts)
+                    if share.meas is None:
+                        return
+                meas = share.meas
+                nxt = share.next
+                if nxt is None:
+                    nxt = meas
+                cmd = share.cmd
+                self.neighbours.heard(d, (nxt[0], nxt[1], nxt[2]), (meas[0], meas[1], meas[2]),
+                                      share.mode or "", msg.received,
+                                      None if cmd is None else (cmd[0], cmd[1], cmd[2]), share.t)
                 return
             d = self._alive.get(msg.key)
             if d is not None:
@@ -353,25 +372,14 @@ class TileNode:
             nxt = Forward(dir=fwd.dir, hops=fwd.hops - 1, cmd=fwd.cmd)
             puts.append((self.link_keys[fwd.dir], encode(LinkShare(fwd=nxt))))
 
-    def _on_link(self, d: str, share: LinkShare, received: float,
-                 puts: list[tuple[str, bytes]]) -> None:
-        """A message on the port of the neighbour in direction ``d``."""
-        fwd = share.fwd
-        if fwd is not None:
-            # a forwarded command travels alone (no poses): it says nothing about the
-            # neighbour's pose and must not be rejected for lacking one
-            self._on_command(fwd.cmd, received, puts, via=d)
-            out = OPPOSITE[d]
-            if fwd.cmd.action in FROM_NEIGHBOURS and fwd.hops > 0 and out in self.link_keys:
-                self._forward(Forward(dir=out, hops=fwd.hops, cmd=fwd.cmd), puts)
-            if share.meas is None:
-                return
-        meas = share.meas
-        nxt = share.next if share.next is not None else meas
-        cmd = share.cmd
-        self.neighbours.heard(d, (nxt[0], nxt[1], nxt[2]), (meas[0], meas[1], meas[2]),
-                              share.mode or "", received,
-                              None if cmd is None else (cmd[0], cmd[1], cmd[2]), share.t)
+    def _on_forward(self, d: str, fwd: Forward, received: float,
+                    puts: list[tuple[str, bytes]]) -> None:
+        """A command forwarded by the neighbour in direction ``d``: carried out (if a
+        neighbour may send it) and passed on the other way."""
+        self._on_command(fwd.cmd, received, puts, via=d)
+        out = OPPOSITE[d]
+        if fwd.cmd.action in FROM_NEIGHBOURS and fwd.hops > 0 and out in self.link_keys:
+            self._forward(Forward(dir=out, hops=fwd.hops, cmd=fwd.cmd), puts)
 
     # ----- outbound -----------------------------------------------------
     def _state_due(self, deadline: float) -> bool:
@@ -380,7 +388,8 @@ class TileNode:
         deadline, so how late a tick ran does not decide whether it is seen), and at once
         on any change a tool may be waiting for."""
         c = self.controller
-        sig = (c.mode, c.reason, c.current.version if c.current else 0, self.last_error,
+        sup, cur = c.sup, c.versions.current
+        sig = (sup.mode, sup.reason, cur.version if cur else 0, self.last_error,
                self.arm_answer)
         period = self._state_period
         if period and deadline < self._next_state and sig == self._state_sig:
@@ -405,30 +414,6 @@ class TileNode:
         for key in self.link_keys.values():
             puts.append((key, payload))
 
-    def _state(self, now: float, t: float | None, leg: LegState, res, meas: Pose) -> bytes:
-        c = self.controller
-        margins = [self.links[d].material - a for d, a in (res.alpha if res else {}).items()
-                   if d in self.links]
-        unc = self.sync.uncertainty()
-        cfg = self.config
-        return encode(TileState(
-            id=cfg.tile_id, index=self._index, material=self._material, backend=cfg.backend,
-            rate=cfg.control.rate_hz, t=t, mono=now,
-            version=c.current.version if c.current else 0, mode=c.mode,
-            cmd=list(res.cmd) if res is not None and res.cmd is not None else None,
-            meas=list(meas), theta=_floats(leg.theta), speed=_floats(leg.speed),
-            theta_cmd=list(c.theta_cmd) if c.theta_cmd is not None and res is not None
-            and res.theta is not None else None,
-            alpha=res.alpha if res else {},
-            margin=min(margins) if margins else None,
-            reason=c.reason if res is None or not res.reason or res.reason == c.reason
-            else f"{c.reason}; {res.reason}" if c.reason else res.reason,
-            applied=res.applied if res is not None else 1.0,
-            error=self.last_error, lateness=self.lateness,
-            offset=self.sync.offset, offset_err=unc if math.isfinite(unc) else None,
-            faults=list(leg.faults), counters={**leg.counters, **self.stats}, k=c.k,
-            arm=self.arm_answer))
-
-
-def _floats(v: object) -> list[float]:
-    return [float(x) for x in v]  # type: ignore[attr-defined]
+    def _state(self, now: float, t: float | None, leg: LegState, res: TickResult | None,
+               meas: Pose) -> bytes:
+        return state_message(self, now, t, leg, res, meas)

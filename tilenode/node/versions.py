@@ -86,7 +86,8 @@ class PatternVersions:
         return cur, prev, taken
 
     def _blended(self, t: float, current: Versioned, previous: Versioned | None) -> Pose:
-        pose = current.pattern.pose(t, self.k(current))
+        k = self._k_cache.get(current.version)
+        pose = current.pattern.pose(t, self.k(current) if k is None else k)
         if previous is None:
             return pose
         w = (t - current.apply_at) / self.blend
