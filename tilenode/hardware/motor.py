@@ -322,7 +322,7 @@ class MotorModel:
                 u = th - tg
                 z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
                 z2 = z0 * z0 + z1 * z1
-                if z2 <= r2 or (facets and z2 <= r2th and lin.admits(u, sp)):
+                if z2 <= r2 or (facets and z2 <= r2th and lin.admits_at(u, sp, z2)):
                     p00, p01, p10, p11 = powers.get(n - k) or lin.power(n - k)
                     th, sp = tg + (p00 * u + p01 * sp), p10 * u + p11 * sp
                     jumps += 1

@@ -8,6 +8,7 @@ prove a whole free run of substeps reaches no speed or acceleration clamp, so
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import TYPE_CHECKING
@@ -51,11 +52,28 @@ class LinearPD:
     facets: tuple[tuple[float, float, float], ...] = ()
     powers: dict[int, tuple[float, float, float, float]] = field(
         default_factory=dict, compare=False, hash=False)
+    #: the facets as (c0, c1, limit, z2_free), by z2_free ascending: a facet passes
+    #: whenever ||W e||^2 < z2_free (with a margin far above rounding), see :meth:`admits_at`
+    screen: tuple[tuple[float, float, float, float], ...] = field(
+        init=False, compare=False, hash=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "screen", _screen(self.w, self.facets))
 
     def admits(self, u: float, s: float) -> bool:
         """Whether e = (u, s) (rad, rad/s) passes every facet (True without facets)."""
         # a plain loop: all() over a generator costs twice as much per facet
         for c0, c1, lim in self.facets:  # noqa: SIM110
+            if not -lim <= c0 * u + c1 * s <= lim:
+                return False
+        return True
+
+    def admits_at(self, u: float, s: float, z2: float) -> bool:
+        """:meth:`admits` of e = (u, s) (rad, rad/s), given z2 = ||W e||^2 as computed by
+        the caller: the same answer, evaluating only the facets that z2 does not clear."""
+        for c0, c1, lim, z2_free in self.screen:
+            if z2 < z2_free:
+                return True  # this facet and every later one pass
             if not -lim <= c0 * u + c1 * s <= lim:
                 return False
         return True
@@ -69,6 +87,28 @@ class LinearPD:
             if len(self.powers) < _MAX_CACHED_POWER:
                 self.powers[n] = p
         return p
+
+
+def _screen(w: tuple[float, float, float, float],
+            facets: tuple[tuple[float, float, float], ...],
+            ) -> tuple[tuple[float, float, float, float], ...]:
+    """The facets with z2_free = (limit / ||c W^-1||)^2 (1 - margin), sorted by it.
+
+    |c e| <= ||c W^-1|| ||W e||, so ||W e||^2 < z2_free clears the facet. The rounding of
+    the caller's z2 and of c e is a few ulp times cond(W) relative; the margin is kept
+    orders of magnitude above it, and without a usable W every facet is evaluated."""
+    wm = np.array(w, float).reshape(2, 2)
+    cond = float(np.linalg.cond(wm)) if np.all(np.isfinite(wm)) else math.inf
+    margin = 1e-6 + 1e3 * cond * np.finfo(float).eps
+    if not facets or not margin < 0.5:
+        return tuple((c0, c1, lim, -math.inf) for c0, c1, lim in facets)
+    w_inv = np.linalg.inv(wm)
+    out = []
+    for c0, c1, lim in facets:
+        norm = float(np.linalg.norm(np.array([c0, c1]) @ w_inv))
+        z2_free = (lim / norm) ** 2 * (1.0 - margin) if norm > 0.0 else math.inf
+        out.append((c0, c1, lim, z2_free))
+    return tuple(sorted(out, key=lambda f: f[3]))
 
 
 def _metric(a: Array) -> Array | None:
