@@ -331,9 +331,19 @@ class MotorModel:
                 k += todo
                 loops += todo
                 th, sp = pd_substeps(th, sp, tg, todo, sub, False, lim)
-            if part:
+            if part:  # pd_substeps(th, sp, tg, 1, part, False, lim), without the call
                 loops += 1
-                th, sp = pd_substeps(th, sp, tg, 1, part, False, lim)
+                v_set = pkp * (tg - th)
+                v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
+                acc = vkp * (v_set - sp)
+                acc = amax if acc > amax else -amax if acc < -amax else acc
+                sp += acc * part
+                sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
+                th += sp * part
+                if th < lo:
+                    th, sp = lo, 0.0
+                elif th > hi:
+                    th, sp = hi, 0.0
             th_out.append(th)
             sp_out.append(sp)
         self.linear_jumps += jumps
