@@ -133,6 +133,20 @@ class MotorModel:
         """Copies of the leg angles (rad) and speeds (rad/s) as plain floats."""
         return list(self._th), list(self._sp)
 
+    def snapshot(self) -> tuple[Array, Array, bool]:
+        """New (writable) arrays of the leg angles (rad) and speeds (rad/s), shape (3,),
+        and :attr:`watchdog_tripped`."""
+        return (np.array(self._th), np.array(self._sp),
+                self._since_setpoint > self.config.watchdog)
+
+    def set_target_legs(self, theta: list[float]) -> None:
+        """:meth:`set_target` of three plain floats (rad), e.g. a backend's checked command;
+        the list is copied."""
+        a, b, c = theta
+        self._tg = self.geometry.clamp_legs([float(a), float(b), float(c)])
+        self.holding = False
+        self._since_setpoint = 0.0
+
     def set_target(self, theta: ArrayLike) -> None:
         """New leg-angle setpoint (rad, shape (3,)), clamped to the leg limits; resets
         the watchdog."""

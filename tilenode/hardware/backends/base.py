@@ -82,9 +82,15 @@ class Backend(abc.ABC):
         # plain floats: numpy's isfinite costs more than the rest of the command
         if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             raise ParamError("theta", [a, b, c], "three finite leg angles in rad")
-        th = np.array(self.geometry.clamp_legs([a, b, c]))
-        self._command(th)
+        legs = self.geometry.clamp_legs([a, b, c])
+        th = np.array(legs)
+        self._command_legs(th, legs)
         return th
+
+    def _command_legs(self, theta: Array, legs: list[float]) -> None:
+        """Hook for a checked, clamped command: ``theta`` (rad, shape (3,)) and the same
+        angles as plain floats ``legs`` (not to be kept: copy). Default: :meth:`_command`."""
+        self._command(theta)
 
     def hold(self) -> None:
         """Ramp the motors to a stop and hold."""

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-import numpy as np
 from numpy.typing import ArrayLike
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
@@ -54,15 +53,19 @@ class SimBackend(Backend):
         self._sync()
         self.model.set_target(theta)
 
+    def _command_legs(self, theta: Array, legs: list[float]) -> None:
+        # the plain floats spare the model converting the array back
+        self._sync()
+        self.model.set_target_legs(legs)
+
     def _hold(self) -> None:
         self._sync()
         self.model.hold()
 
     def _read(self) -> LegState:
         self._sync()
-        th, sp = self.model.legs()
-        faults = ("watchdog",) if self.model.watchdog_tripped else ()
-        return LegState(np.array(th), np.array(sp), True, faults)
+        th, sp, tripped = self.model.snapshot()
+        return LegState(th, sp, True, ("watchdog",) if tripped else ())
 
     def advance(self, dt: float) -> None:
         self.model.step(dt)
