@@ -4,6 +4,7 @@ and serial + the reference firmware's host build (firmware/) on a pty."""
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 
 import numpy as np
@@ -163,3 +164,18 @@ def test_sim_command_of_plain_floats_is_the_array_path() -> None:
                     slow.command(np.array(theta))
                 assert str(fast_err.value) == str(slow_err.value)
     assert fast.model.target.tolist() == before
+
+
+def test_legstate_of_is_the_constructor() -> None:
+    """LegState.of (the simulated read's shortcut) gives the fields __init__ gives, in the
+    same order, with fresh counters, and is as frozen."""
+    th, sp = np.zeros(3), np.ones(3)
+    fast = LegState.of(th, sp, False, ("watchdog",))
+    slow = LegState(th, sp, False, ("watchdog",))
+    assert list(vars(fast)) == list(vars(slow)) == [f.name for f in dataclasses.fields(LegState)]
+    assert all(getattr(fast, k) is getattr(slow, k) for k in ("theta", "speed", "connected",
+                                                              "faults"))
+    assert fast.counters == {} and fast.counters is not LegState.of(th, sp).counters
+    assert LegState.of(th, sp).connected is True and LegState.of(th, sp).faults == ()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.theta = sp  # type: ignore[misc]

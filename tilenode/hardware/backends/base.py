@@ -47,6 +47,21 @@ class LegState:
     faults: tuple[str, ...] = ()
     counters: dict[str, int] = field(default_factory=dict)
 
+    @classmethod
+    def of(cls, theta: Array, speed: Array, connected: bool = True,
+           faults: tuple[str, ...] = ()) -> LegState:
+        """``LegState(theta, speed, connected, faults)`` with fresh empty counters, equal
+        to it, for the per-tick read: the frozen ``__init__`` sets each field through
+        ``object.__setattr__``, which costs more than the rest of a simulated read."""
+        state = object.__new__(cls)
+        d = state.__dict__
+        d["theta"] = theta
+        d["speed"] = speed
+        d["connected"] = connected
+        d["faults"] = faults
+        d["counters"] = {}
+        return state
+
 
 class Backend(abc.ABC):
     """Actuators of one tile. Leg angles in rad."""

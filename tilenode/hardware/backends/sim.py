@@ -65,7 +65,7 @@ class SimBackend(Backend):
     def _read(self) -> LegState:
         self._sync()
         th, sp, tripped = self.model.snapshot()
-        return LegState(th, sp, True, ("watchdog",) if tripped else ())
+        return LegState.of(th, sp, True, ("watchdog",) if tripped else ())
 
     def advance(self, dt: float) -> None:
         self.model.step(dt)
