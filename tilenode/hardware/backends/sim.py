@@ -54,7 +54,9 @@ class SimBackend(Backend):
         self.model.set_target(theta)
 
     def _command_legs(self, theta: Array, legs: list[float]) -> None:
-        # the plain floats spare the model converting the array back
+        """:meth:`_command` of a checked command, from its plain floats (rad) instead of
+        the array (the model would convert it back); a subclass overriding
+        :meth:`_command` overrides this too."""
         self._sync()
         self.model.set_target_legs(legs)
 
