@@ -133,6 +133,20 @@ class MotorModel:
         """Copies of the leg angles (rad) and speeds (rad/s) as plain floats."""
         return list(self._th), list(self._sp)
 
+    def snapshot(self) -> tuple[Array, Array, bool]:
+        """New (writable) arrays of the leg angles (rad) and speeds (rad/s), shape (3,),
+        and :attr:`watchdog_tripped`."""
+        return (np.array(self._th), np.array(self._sp),
+                self._since_setpoint > self.config.watchdog)
+
+    def set_target_legs(self, theta: list[float]) -> None:
+        """:meth:`set_target` of three plain floats (rad), e.g. a backend's checked command;
+        the list is copied."""
+        a, b, c = theta
+        self._tg = self.geometry.clamp_legs([float(a), float(b), float(c)])
+        self.holding = False
+        self._since_setpoint = 0.0
+
     def set_target(self, theta: ArrayLike) -> None:
         """New leg-angle setpoint (rad, shape (3,)), clamped to the leg limits; resets
         the watchdog."""
@@ -322,7 +336,7 @@ class MotorModel:
                 u = th - tg
                 z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
                 z2 = z0 * z0 + z1 * z1
-                if z2 <= r2 or (facets and z2 <= r2th and lin.admits(u, sp)):
+                if z2 <= r2 or (facets and z2 <= r2th and lin.admits_at(u, sp, z2)):
                     p00, p01, p10, p11 = powers.get(n - k) or lin.power(n - k)
                     th, sp = tg + (p00 * u + p01 * sp), p10 * u + p11 * sp
                     jumps += 1
@@ -331,9 +345,19 @@ class MotorModel:
                 k += todo
                 loops += todo
                 th, sp = pd_substeps(th, sp, tg, todo, sub, False, lim)
-            if part:
+            if part:  # pd_substeps(th, sp, tg, 1, part, False, lim), without the call
                 loops += 1
-                th, sp = pd_substeps(th, sp, tg, 1, part, False, lim)
+                v_set = pkp * (tg - th)
+                v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
+                acc = vkp * (v_set - sp)
+                acc = amax if acc > amax else -amax if acc < -amax else acc
+                sp += acc * part
+                sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
+                th += sp * part
+                if th < lo:
+                    th, sp = lo, 0.0
+                elif th > hi:
+                    th, sp = hi, 0.0
             th_out.append(th)
             sp_out.append(sp)
         self.linear_jumps += jumps
