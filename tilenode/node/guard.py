@@ -74,14 +74,6 @@ def _extrapolate(a: Pose, b: Pose, k: float) -> Pose:
     return (math.atan2(y, x), math.hypot(x, y), a[2] + k * (b[2] - a[2]))
 
 
-def _apart(a: Pose, b: Pose, lever: float) -> float:
-    """A bound (mm) on how far any plate corner moves between poses a and b: the change
-    of r plus ``lever`` mm per rad of tilt vector (φ cos δ, φ sin δ)."""
-    fa, fb = a[1], b[1]
-    tilt2 = fa * fa + fb * fb - 2.0 * fa * fb * math.cos(a[0] - b[0])
-    return abs(a[2] - b[2]) + lever * math.sqrt(tilt2 if tilt2 > 0.0 else 0.0)
-
-
 class AlphaGuard:
     """α checks of one tile against its neighbours' shared poses (see the module doc).
 
@@ -102,10 +94,13 @@ class AlphaGuard:
         self._last_h = math.inf
         self._limit = {d: ln.material + tolerance for d, ln in links.items()}
         self._plans = {d: facing_plan(ln.offset) for d, ln in links.items()}
+        # per direction: what begin needs of its link, in one lookup
+        self._static = {d: (self._plans[d], ln.offset, self._limit[d]) for d, ln in links.items()}
+        self._edge_mm, self._height_mm = geometry.plate_edge, geometry.plate_height
         self._dirs: list[str] = []
         # per link: plan, corners of the next pose, the other poses and their corners (filled
-        # when needed), how far those are from the next pose (mm), the base offset
-        self._theirs: list[list] = []
+        # when needed), how far those are from the next pose (mm), the base offset, the limit
+        self._theirs: list[tuple] = []
         self._lims: list[float] = []
         self._cache: dict[str, tuple[Pose, list[Vec]]] = {}  # each neighbour's last next
         # mm a plate corner moves per rad of tilt vector, at most: the centre (r/2 ≤ a) and
@@ -125,40 +120,49 @@ class AlphaGuard:
         tick (lost or late), where it would be had it gone on stepping as it did (at most
         EXTRAPOLATE_TICKS ahead). Corners
         are reused when a neighbour took the step it planned."""
-        g = self.geometry
-        e, h = g.plate_edge, g.plate_height
+        e, hgt = self._edge_mm, self._height_mm
         last, seen = self._cache, {}
         dirs, theirs, lims = [], [], []
-        links, plans, limit, lever = self.links, self._plans, self._limit, self._lever
+        static, lever = self._static, self._lever
+        late = dt > 0.0
         for d, nb in neighbours.items():
-            link = links.get(d)
-            if link is None:
+            st = static.get(d)
+            if st is None:
                 continue
+            plan, offset, lim = st
             nxt, cmd, meas = nb.next_pose, nb.cmd, nb.pose
-            c_next = corners(nxt, e, h, link.offset)
+            c_next = corners(nxt, e, hgt, offset)
             seen[d] = (nxt, c_next)
-            others: list[Pose] = []
-            known: list[list[Vec] | None] = []
+            fresh = meas != nxt and meas != cmd
             if cmd is not None and cmd != nxt:
                 prev = last.get(d)
-                others.append(cmd)
-                known.append(prev[1] if prev is not None and prev[0] == cmd else None)
-            if meas != nxt and meas != cmd:
-                others.append(meas)
-                known.append(None)
-            if cmd is not None and nb.mode == "active" and nb.t is not None and \
-                    t is not None and dt > 0.0 and t - nb.t > 0.5 * dt:
+                c_cmd = prev[1] if prev is not None and prev[0] == cmd else None
+                others, known = ([cmd, meas], [c_cmd, None]) if fresh else ([cmd], [c_cmd])
+            elif fresh:
+                others, known = [meas], [None]
+            else:
+                others, known = [], []
+            if late and nb.t is not None and t is not None and t - nb.t > 0.5 * dt and \
+                    cmd is not None and nb.mode == "active":
                 ahead = min((t - nb.t) / dt, EXTRAPOLATE_TICKS)
                 others.append(_extrapolate(cmd, nxt, ahead + 1.0))
                 known.append(None)
             spread = 0.0
-            for p in others:
-                gap = _apart(nxt, p, lever)
-                if gap > spread or gap != gap:  # a NaN gap sticks: never a false bound
-                    spread = gap
+            if others:
+                # how far any plate corner moves between nxt and p, at most (mm): the change
+                # of r plus lever mm per rad of tilt vector (φ cos δ, φ sin δ); nxt's share
+                # of the arithmetic is done once for all of p
+                fa = nxt[1]
+                fa2, fa_2, da, ra = fa * fa, 2.0 * fa, nxt[0], nxt[2]
+                for p in others:
+                    fb = p[1]
+                    tilt2 = fa2 + fb * fb - fa_2 * fb * math.cos(da - p[0])
+                    gap = abs(ra - p[2]) + lever * math.sqrt(tilt2 if tilt2 > 0.0 else 0.0)
+                    if gap > spread or gap != gap:  # a NaN gap sticks: never a false bound
+                        spread = gap
             dirs.append(d)
-            theirs.append([plans[d], c_next, others, known, spread, link.offset])
-            lims.append(limit[d])
+            theirs.append((plan, c_next, others, known, spread, offset, lim))
+            lims.append(lim)
         self._cache, self._dirs, self._theirs, self._lims = seen, dirs, theirs, lims
 
     @property
@@ -172,24 +176,30 @@ class AlphaGuard:
         A link far from its limit (by ``zone`` mm even if α against the neighbour's next
         pose grew by how far its other poses are from that one) gets that bound instead
         (α is 1-Lipschitz in the corners), unless ``exact``."""
-        g = self.geometry
-        e, h = g.plate_edge, g.plate_height
-        mine = corners(pose, e, h)
+        return self._scan(pose, exact)[0]
+
+    def _scan(self, pose: Pose, exact: bool) -> tuple[list[float], float]:
+        """:meth:`worst` and its :meth:`headroom` (mm), in one pass over the links."""
+        e, hgt = self._edge_mm, self._height_mm
+        mine = corners(pose, e, hgt)
+        zone = self.zone
         out = []
-        for link, lim in zip(self._theirs, self._lims, strict=True):
-            plan, c_next, others, known, spread = link[0], link[1], link[2], link[3], link[4]
+        room = math.inf
+        for plan, c_next, others, known, spread, offset, lim in self._theirs:
             a = alpha_facing(mine, c_next, plan)
-            if not others or (not exact and lim - a - spread >= self.zone):
-                out.append(a + spread)
-                continue
-            for i, c in enumerate(known):
-                if c is None:
-                    c = known[i] = corners(others[i], e, h, link[5])
-                b = alpha_facing(mine, c, plan)
-                if b > a:
-                    a = b
+            if not others or (not exact and lim - a - spread >= zone):
+                a += spread
+            else:
+                for i, c in enumerate(known):
+                    if c is None:
+                        c = known[i] = corners(others[i], e, hgt, offset)
+                    b = alpha_facing(mine, c, plan)
+                    if b > a:
+                        a = b
             out.append(a)
-        return out
+            if lim - a < room:
+                room = lim - a
+        return out, room
 
     def headroom(self, worst: list[float]) -> float:
         """min over links of L + tolerance − α (mm); +inf without neighbours."""
@@ -233,8 +243,7 @@ class AlphaGuard:
         if not self._dirs:
             self._last_h = math.inf
             return Verdict(theta_nom, pose_nom)
-        w_nom = self.worst(pose_nom)
-        h_nom = self.headroom(w_nom)
+        w_nom, h_nom = self._scan(pose_nom, False)
         last, self._last_h = self._last_h, h_nom
         if h_nom >= self.zone and h_nom >= last:
             return Verdict(theta_nom, pose_nom, 1.0, self.alphas(w_nom))
@@ -247,10 +256,8 @@ class AlphaGuard:
         zone = max(self.zone, rate + rate * reach / (self.brake_accel * dt * dt))
         if h_nom >= zone:
             return Verdict(theta_nom, pose_nom, 1.0, self.alphas(w_nom))
-        w_nom = self.worst(pose_nom, exact=True)
-        h_nom = self.headroom(w_nom)
-        w_cur = self.worst(pose_c, exact=True)
-        h_cur = self.headroom(w_cur)
+        w_nom, h_nom = self._scan(pose_nom, True)
+        w_cur, h_cur = self._scan(pose_c, True)
         # how fast the step approaches the limit: this step or, if worse, the next one at
         # the same acceleration (a step along the limit that curves into it, or speeds up
         # into it, is an approach as well)
@@ -258,7 +265,7 @@ class AlphaGuard:
                  theta_c[1] + 3.0 * step[1] - speed[1] * dt,
                  theta_c[2] + 3.0 * step[2] - speed[2] * dt)
         approach = max(h_cur - h_nom,
-                       h_nom - self.headroom(self.worst(self.forward(ahead), exact=True)))
+                       h_nom - self._scan(self.forward(ahead), True)[1])
         if h_nom >= 0.0 and approach <= 0.0:  # the step does not approach the limit
             return Verdict(theta_nom, pose_nom, 1.0, self.alphas(w_nom))
         # the barrier: after the step the tile must still be able to stop before the limit
@@ -275,8 +282,8 @@ class AlphaGuard:
         def at(s: float) -> tuple[Legs, Pose, list[float], float]:
             th = (theta_c[0] + s * step[0], theta_c[1] + s * step[1], theta_c[2] + s * step[2])
             p = self.forward(th)
-            w = self.worst(p, exact=True)
-            return th, p, w, self.headroom(w)
+            w, hp = self._scan(p, True)
+            return th, p, w, hp
 
         links = self.limiting(w_nom, zone)
         lo = at(s_lo) if s_lo > 0.0 else (theta_c, pose_c, w_cur, h_cur)
