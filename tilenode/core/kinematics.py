@@ -193,16 +193,20 @@ def corners(pose: Triple, edge: float = 150.0, height: float = 0.0,
     v, h = 1.0 - c, edge / 2.0
     sh, ch = math.sin(phi / 2.0), math.cos(phi / 2.0)
     # plate x axis, plate y axis (columns of the rotation about k = (−sin δ, cos δ, 0)),
-    # each times edge/2, and the centre raised by the plate height along the normal
+    # each times edge/2, and the centre raised by the plate height along the normal; the
+    # rotation is symmetric, so the x axis's y equals the y axis's x (the same product)
     ax, ay, az = (c + sd * sd * v) * h, -sd * cd * v * h, -cd * s * h
-    bx, by, bz = -sd * cd * v * h, (c + cd * cd * v) * h, -sd * s * h
-    cx, cy, cz = (r * sh + height * s) * cd, (r * sh + height * s) * sd, r * ch + height * c
+    by, bz = (c + cd * cd * v) * h, -sd * s * h
+    q = r * sh + height * s
+    cx, cy, cz = q * cd, q * sd, r * ch + height * c
     ox, oy = offset
-    # unrolled over the corner signs (x ± a ± b equals x + (±1)·a + (±1)·b exactly)
-    return [(cx - ax - bx + ox, cy - ay - by + oy, cz - az - bz),
-            (cx + ax - bx + ox, cy + ay - by + oy, cz + az - bz),
-            (cx - ax + bx + ox, cy - ay + by + oy, cz - az + bz),
-            (cx + ax + bx + ox, cy + ay + by + oy, cz + az + bz)]
+    # x ± a ± b + o evaluates left to right: the partial sums x ± a are shared by two
+    # corners each, and x ± a ± b equals x + (±1)·a + (±1)·b exactly
+    mx, px, my, py, mz, pz = cx - ax, cx + ax, cy - ay, cy + ay, cz - az, cz + az
+    return [(mx - ay + ox, my - by + oy, mz - bz),
+            (px - ay + ox, py - by + oy, pz - bz),
+            (mx + ay + ox, my + by + oy, mz + bz),
+            (px + ay + ox, py + by + oy, pz + bz)]
 
 
 def shifted(pts: list[Vec], offset: tuple[float, float]) -> list[Vec]:
