@@ -124,17 +124,19 @@ def forward(theta: Triple, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Pose:
     x1, y1, z1 = ρ * u1x, ρ * u1y, a * math.sin(t1)
     ρ = rad + a * math.cos(t2)
     x2, y2, z2 = ρ * u2x, ρ * u2y, a * math.sin(t2)
-    e1 = (x1 - x0, y1 - y0, z1 - z0)
-    e2 = (x2 - x0, y2 - y0, z2 - z0)
-    nx = e1[1] * e2[2] - e1[2] * e2[1]
-    ny = e1[2] * e2[0] - e1[0] * e2[2]
-    nz = e1[0] * e2[1] - e1[1] * e2[0]
+    ex, ey, ez = x1 - x0, y1 - y0, z1 - z0
+    fx, fy, fz = x2 - x0, y2 - y0, z2 - z0
+    nx = ey * fz - ez * fy
+    ny = ez * fx - ex * fz
+    nz = ex * fy - ey * fx
     norm = math.sqrt(nx * nx + ny * ny + nz * nz)
     if nz < 0:
         norm = -norm
     nx, ny, nz = nx / norm, ny / norm, nz / norm
     r = 2.0 * (nx * x0 + ny * y0 + nz * z0)
-    phi = 2.0 * math.acos(max(-1.0, min(1.0, nz)))
+    # max(−1, min(1, nz)) as conditionals (the same value, NaN included): builtins cost more
+    c = nz if nz < 1.0 else 1.0
+    phi = 2.0 * math.acos(c if c > -1.0 else -1.0)
     if math.hypot(nx, ny) > LEVEL_EPS:
         delta = math.atan2(ny, nx)
         if delta <= -math.pi:
@@ -156,18 +158,28 @@ def inverse(pose: Triple, geometry: TileGeometry = DEFAULT_GEOMETRY,
     if not (math.isfinite(delta) and math.isfinite(phi) and math.isfinite(r)):
         return None, False
     half = phi / 2.0
-    nx, ny, nz = math.sin(half) * math.cos(delta), math.sin(half) * math.sin(delta), \
-        math.cos(half)
+    sh = math.sin(half)
+    nx, ny, nz = sh * math.cos(delta), sh * math.sin(delta), math.cos(half)
     d, a, rad = r / 2.0, geometry.half_leg, geometry.base_radius
-    out = []
-    for ux, uy in geometry.leg_units:
-        c = nx * ux + ny * uy
-        s = (d - rad * c) / (a * math.hypot(c, nz))
-        if s > 1.0 + 1e-9 or s < -1.0 - 1e-9:
-            return None, False
-        out.append(math.asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) - math.atan2(c, nz))
+    asin, atan2, hypot = math.asin, math.atan2, math.hypot
+    # unrolled over the legs: the same arithmetic as one loop, without its frames
+    (u0x, u0y), (u1x, u1y), (u2x, u2y) = geometry.leg_units
+    c = nx * u0x + ny * u0y
+    s = (d - rad * c) / (a * hypot(c, nz))
+    if s > 1.0 + 1e-9 or s < -1.0 - 1e-9:
+        return None, False
+    t0 = asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) - atan2(c, nz)
+    c = nx * u1x + ny * u1y
+    s = (d - rad * c) / (a * hypot(c, nz))
+    if s > 1.0 + 1e-9 or s < -1.0 - 1e-9:
+        return None, False
+    t1 = asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) - atan2(c, nz)
+    c = nx * u2x + ny * u2y
+    s = (d - rad * c) / (a * hypot(c, nz))
+    if s > 1.0 + 1e-9 or s < -1.0 - 1e-9:
+        return None, False
+    t2 = asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) - atan2(c, nz)
     lo, hi = geometry.theta_min - LIMIT_TOL, geometry.theta_max + LIMIT_TOL
-    t0, t1, t2 = out
     return (t0, t1, t2), lo <= t0 <= hi and lo <= t1 <= hi and lo <= t2 <= hi
 
 
