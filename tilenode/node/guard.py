@@ -210,7 +210,13 @@ class AlphaGuard:
         return h
 
     def alphas(self, worst: list[float]) -> dict[str, float]:
-        return dict(zip(self._dirs, worst, strict=True))
+        """Direction → worst α (mm), from a :meth:`worst` list of this tick."""
+        dirs = self._dirs
+        # zip(strict=True)'s check by hand: a keyword argument makes zip a third of a µs
+        # slower, and this runs every tick
+        if len(worst) != len(dirs):
+            raise ValueError(f"{len(worst)} alphas for {len(dirs)} links")
+        return dict(zip(dirs, worst))  # noqa: B905 (lengths checked above)
 
     def limiting(self, worst: list[float], below: float) -> str:
         """Directions whose headroom is under ``below`` mm, comma-separated."""
