@@ -74,6 +74,26 @@ def test_puts_reach_matching_subscriptions_in_order(pair) -> None:
     assert [(m.key, m.payload) for m in links] == [("dms/link/0/0/E", b"link")]
 
 
+def test_a_publisher_reaches_subscribers_that_come_after_it_and_not_those_gone(pair) -> None:
+    a, new_b = pair
+    b = new_b()
+    pub = a.publisher("dms/link/1/1/E")
+    pub.put(b"before")  # nobody listens yet
+    first = b.subscribe("dms/link/1/1/E")
+    time.sleep(0.3)  # subscriptions propagate (Zenoh)
+    pub.put(b"one")
+    got: list[Message] = []
+    assert _wait(lambda: bool(got.extend(first.drain()) or got))
+    assert [m.payload for m in got] == [b"one"]
+    first.undeclare()
+    second = b.subscribe("dms/link/*/1/E")
+    time.sleep(0.3)
+    pub.put(b"two")
+    got = []
+    assert _wait(lambda: bool(got.extend(second.drain()) or got))
+    assert [m.payload for m in got] == [b"two"] and first.drain() == []
+
+
 def test_liveliness_history_and_delete_when_the_transport_closes(pair) -> None:
     a, new_b = pair
     b = new_b()

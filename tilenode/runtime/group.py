@@ -39,7 +39,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from tilenode.core.arrayspec import Index
-from tilenode.runtime.memory import MemoryHub, MemoryTransport
+from tilenode.runtime.memory import MemoryHub, MemorySubscription, MemoryTransport
 from tilenode.runtime.transport import Handle, Message, Publisher, Sink, Subscription, Transport
 from tilenode.wire.keys import DIRECTIONS, Keys
 
@@ -64,15 +64,14 @@ class LocalRoutes:
 class _Restamped(Subscription):
     """A polled hub subscription whose samples are stamped when drained."""
 
-    def __init__(self, sub: Subscription, clock: Callable[[], float]) -> None:
+    def __init__(self, sub: MemorySubscription, clock: Callable[[], float]) -> None:
         self._sub, self._clock = sub, clock
+        self._buf = sub._buf
 
     def drain(self) -> list[Message]:
-        got = self._sub.drain()
-        if not got:
-            return got
-        now = self._clock()
-        return [Message(m.key, m.payload, now, m.kind) for m in got]
+        if not self._buf:
+            return []
+        return self._sub.drain_stamped(self._clock())
 
     def undeclare(self) -> None:
         self._sub.undeclare()
@@ -222,7 +221,9 @@ class GroupTransport(Transport):
                 return h  # type: ignore[return-value]
             return self.remote.subscribe(key_expr, sink, capacity=capacity)
         if sink is None:
-            return _Restamped(self.local.subscribe(key_expr, capacity=capacity), self.clock)
+            sub = self.local.subscribe(key_expr, capacity=capacity)
+            assert isinstance(sub, MemorySubscription)
+            return _Restamped(sub, self.clock)
         return self.local.subscribe(key_expr, self._stamping(sink), capacity=capacity)
 
     def watch_alive(self, key_expr: str, sink: Sink, *, history: bool = True) -> Handle:

@@ -64,6 +64,8 @@ class MemoryHub:
         self._exact: dict[str, list[_Route]] = {}
         self._wild: list[_Route] = []
         self._cache: dict[str, list[_Route]] = {}
+        #: bumped whenever a subscription comes or goes (publishers keep their routes)
+        self.version = 0
         self._watchers: list[_Route] = []
         self._tokens: collections.Counter[str] = collections.Counter()
         self._queryables: list[tuple[str, str, Callable[[bytes | None], bytes | None]]] = []
@@ -88,6 +90,7 @@ class MemoryHub:
         else:
             self._exact.setdefault(route.expr, []).append(route)
         self._cache.clear()
+        self.version += 1
 
     def _remove(self, route: _Route) -> None:
         if route in self._wild:
@@ -97,6 +100,7 @@ class MemoryHub:
             if route in lst:
                 lst.remove(route)
         self._cache.clear()
+        self.version += 1
 
     def _send(self, owner: Any, sink: Sink, key: str, payload: bytes, kind: str = "put",
               ) -> None:
@@ -180,16 +184,28 @@ class MemoryHub:
 
 
 class _MemPub(Publisher):
-    __slots__ = ("_hub", "key")
+    __slots__ = ("_hub", "_routes", "_version", "key")
 
     def __init__(self, hub: MemoryHub, key: str) -> None:
         self._hub, self.key = hub, key
+        self._routes: list[_Route] = []
+        self._version = -1
 
     def put(self, payload: bytes) -> None:
-        self._hub.route(self.key, bytes(payload))
+        hub = self._hub
+        if hub.deferred or hub.drop is not None:
+            hub.route(self.key, bytes(payload))
+            return
+        # immediate: what MemoryHub.route does, with the routes kept between puts
+        if self._version != hub.version:
+            self._routes, self._version = hub._routes(self.key), hub.version
+        if self._routes:
+            msg = Message(self.key, bytes(payload), hub.clock(), "put")
+            for r in self._routes:
+                r.sink(msg)
 
 
-class _MemSub(Subscription):
+class MemorySubscription(Subscription):
     def __init__(self, transport: MemoryTransport, route: _Route, polled: bool,
                  capacity: int) -> None:
         self._t, self._route = transport, route
@@ -203,6 +219,15 @@ class _MemSub(Subscription):
         if not buf:
             return []
         out = list(buf)
+        buf.clear()
+        return out
+
+    def drain_stamped(self, now: float) -> list[Message]:
+        """:meth:`drain`, each sample stamped as received at ``now``."""
+        buf = self._buf
+        if not buf:
+            return []
+        out = [Message(m.key, m.payload, now, m.kind) for m in buf]
         buf.clear()
         return out
 
@@ -263,7 +288,7 @@ class MemoryTransport(Transport):
     def subscribe(self, key_expr: str, sink: Sink | None = None, *,
                   capacity: int = 16) -> Subscription:
         route = _Route(key_expr, self.name, sink or (lambda m: None))
-        sub = _MemSub(self, route, sink is None, capacity)
+        sub = MemorySubscription(self, route, sink is None, capacity)
         self._hub._add(route)
         return self._keep(sub)
 
