@@ -6,15 +6,21 @@ clock offset (s), counters and the answer to the last arm request.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from tilenode.core.kinematics import Pose
-from tilenode.hardware.backends.base import LegState
+from tilenode.hardware.backends.base import Array, LegState
 from tilenode.node.control import TickResult
 from tilenode.wire.messages import TileState, encode
 
 if TYPE_CHECKING:
     from tilenode.node.node import TileNode
+
+_F64 = np.dtype(np.float64)
+_NO_ALPHA: dict[str, float] = {}
 
 
 def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
@@ -23,30 +29,52 @@ def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
     without a clock), with the legs ``leg``, this tick's control result ``res`` (None when
     the tick did not run the control law) and the measured pose ``meas``."""
     c = node.controller
-    links = node.links
-    margins = [links[d].material - a for d, a in (res.alpha if res else {}).items()
-               if d in links]
+    sup = c.sup
+    versions = c.versions
+    cur = versions.current
+    reason = sup.reason
+    if res is None:
+        alpha, margin, applied, cmd, theta_cmd = _NO_ALPHA, None, 1.0, None, None
+    else:
+        alpha, applied = res.alpha, res.applied
+        margin = None
+        if alpha:
+            material = node._material  # per link direction, as node.links holds
+            for d, a in alpha.items():
+                if d in material:
+                    m = material[d] - a
+                    if margin is None or m < margin:
+                        margin = m
+        cmd = res.cmd
+        # tuples encode as the same msgpack arrays as lists: no copy needed
+        theta_cmd = c.theta_cmd if res.theta is not None else None
+        if res.reason and res.reason != reason:
+            reason = f"{reason}; {res.reason}" if reason else res.reason
     sync = node.sync
     unc = sync.uncertainty()
     cfg = node.config
+    stats = node.stats
+    counters = leg.counters
+    # the struct only lives until it is encoded below, so the node's own dict may go in
     return encode(TileState(
         id=cfg.tile_id, index=node._index, material=node._material, backend=cfg.backend,
         rate=cfg.control.rate_hz, t=t, mono=now,
-        version=c.current.version if c.current else 0, mode=c.mode,
-        cmd=list(res.cmd) if res is not None and res.cmd is not None else None,
-        meas=list(meas), theta=_floats(leg.theta), speed=_floats(leg.speed),
-        theta_cmd=list(c.theta_cmd) if c.theta_cmd is not None and res is not None
-        and res.theta is not None else None,
-        alpha=res.alpha if res else {},
-        margin=min(margins) if margins else None,
-        reason=c.reason if res is None or not res.reason or res.reason == c.reason
-        else f"{c.reason}; {res.reason}" if c.reason else res.reason,
-        applied=res.applied if res is not None else 1.0,
+        version=cur.version if cur else 0, mode=sup.mode,
+        cmd=cmd if cmd is None or cmd.__class__ is tuple else list(cmd),
+        meas=meas if meas.__class__ is tuple else list(meas),
+        theta=_floats(leg.theta), speed=_floats(leg.speed),
+        theta_cmd=theta_cmd if theta_cmd is None or theta_cmd.__class__ is tuple
+        else list(theta_cmd),
+        alpha=alpha, margin=margin, reason=reason, applied=applied,
         error=node.last_error, lateness=node.lateness,
         offset=sync.offset, offset_err=unc if math.isfinite(unc) else None,
-        faults=list(leg.faults), counters={**leg.counters, **node.stats}, k=c.k,
-        arm=node.arm_answer))
+        faults=list(leg.faults), counters={**counters, **stats} if counters else stats,
+        k=versions.k(cur), arm=node.arm_answer))
 
 
-def _floats(v: object) -> list[float]:
-    return list(map(float, v))  # type: ignore[call-overload]
+def _floats(v: Array | Sequence[float]) -> list[float]:
+    """``v`` (leg angles, rad, or speeds, rad/s) as a list of Python floats."""
+    if type(v) is np.ndarray and v.dtype is _F64 and v.ndim == 1:
+        # the same floats as float() of each item, at a tenth of the cost
+        return v.tolist()  # type: ignore[no-any-return]
+    return list(map(float, v))
