@@ -4,7 +4,8 @@
 
 * ``Agent.step`` — the whole tick of one agent as the loop runs it,
 * ``TileNode.tick`` — the pure node, inside the step,
-* the node's ``encode`` and ``decode`` (every message built and read by the node),
+* the node's ``encode`` and ``decode`` (every message built and read by the node, the
+  state message's too),
 * ``Agent._send`` (the puts and queries) and the simulated backend's read/command/hold.
 
 and writes cumulative totals to ``DIR/<pid>.json`` every :data:`PERIOD` s (from the loop's
@@ -60,6 +61,21 @@ def _timed(name: str, fn: Any) -> Any:
     return wrapper
 
 
+def _timed_as(name: str, fn: Any) -> Any:
+    """:func:`_timed` into the totals of an existing probe ``name``."""
+    acc = _acc
+
+    def wrapper(*args: Any, **kw: Any) -> Any:
+        t0 = _tt()
+        try:
+            return fn(*args, **kw)
+        finally:
+            acc[name + "_ns"] += _tt() - t0
+            acc[name + "_n"] += 1
+    wrapper.__wrapped__ = fn  # type: ignore[attr-defined]
+    return wrapper
+
+
 def install(directory: str) -> bool:
     """Wrap the probed functions; False when this code has none of them (then only the
     process totals are known)."""
@@ -72,6 +88,12 @@ def install(directory: str) -> bool:
     pair = _calibrate()
     node.encode = _timed("encode", node.encode)
     node.decode = _timed("decode", node.decode)
+    try:  # the state message is built in its own module: its encode is the node's too
+        from tilenode.node import statemsg
+    except ImportError:
+        pass
+    else:
+        statemsg.encode = _timed_as("encode", statemsg.encode)
     node.TileNode.tick = _timed("tick", node.TileNode.tick)
     agent.Agent._send = _timed("send", agent.Agent._send)
     for m in ("read", "command", "hold"):
