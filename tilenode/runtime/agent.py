@@ -112,8 +112,8 @@ class Agent:
         #: where this agent's state puts wait to travel with its process's others (set by
         #: the loop of a group; None: put at once)
         self.telemetry: Telemetry | None = None
-        #: where this agent's link puts that leave the process wait until the loop has run
-        #: the ticks of its wake-up (set by the loop of a group; None: put at once)
+        #: where this agent's link puts that leave the process wait until no tick of the
+        #: group is due (set by the loop of a group; None: put at once)
         self.outbox: list[tuple[Callable[[bytes], None], bytes]] | None = None
         self._leaving: frozenset[str] = frozenset()
 

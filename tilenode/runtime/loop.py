@@ -12,10 +12,9 @@ apart at 50 agents and 50 Hz. Waking for each would cost more than the ticks' ow
 ticks due within :data:`COALESCE` s of each other run in one wake-up (each a little late,
 never early). The link messages a group's ticks put through Zenoh (to tiles of other
 processes) wait until no tick is due (at most :data:`LINK_HOLD` s) and then go one after
-another: a put
-made alone wakes Zenoh's send thread (a system call, tens of µs here), the router's and
-the receiver's, puts made together share those wake-ups. The tiles with such links tick
-together for that (:func:`~tilenode.node.config.border_phases`).
+another: a put made alone wakes Zenoh's send thread (a system call, tens of µs here), the
+router's and the receiver's, puts made together share those wake-ups. The tiles with
+such links tick together for that (:func:`~tilenode.node.config.border_phases`).
 """
 
 from __future__ import annotations
@@ -72,7 +71,7 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
     for a, _ in live:
         a.telemetry, a.outbox = telemetry, outbox
     # deadlines on the process's monotonic clock (an agent's own clock may be skewed)
-    held_since = 0.0  # when the oldest link in the outbox was put (process clock, s)
+    held_since = 0.0  # when the oldest link in the outbox was held (process clock, s)
     heap = [(mono() + a.due_in(), n, a, t) for n, (a, t) in enumerate(live)]
     heapq.heapify(heap)
     next_yield = mono() + YIELD_PERIOD
