@@ -46,24 +46,12 @@ def _calibrate() -> int:
     return (_tt() - t0) // n
 
 
-def _timed(name: str, fn: Any) -> Any:
+def _timed(name: str, fn: Any, *, fresh: bool = True) -> Any:
+    """``fn`` with its CPU time and calls added to the probe ``name`` (``fresh``: a new
+    probe; otherwise into the totals of an existing one)."""
     acc = _acc
-    acc[name + "_ns"] = acc[name + "_n"] = 0
-
-    def wrapper(*args: Any, **kw: Any) -> Any:
-        t0 = _tt()
-        try:
-            return fn(*args, **kw)
-        finally:
-            acc[name + "_ns"] += _tt() - t0
-            acc[name + "_n"] += 1
-    wrapper.__wrapped__ = fn  # type: ignore[attr-defined]
-    return wrapper
-
-
-def _timed_as(name: str, fn: Any) -> Any:
-    """:func:`_timed` into the totals of an existing probe ``name``."""
-    acc = _acc
+    if fresh:
+        acc[name + "_ns"] = acc[name + "_n"] = 0
 
     def wrapper(*args: Any, **kw: Any) -> Any:
         t0 = _tt()
@@ -93,7 +81,7 @@ def install(directory: str) -> bool:
     except ImportError:
         pass
     else:
-        statemsg.encode = _timed_as("encode", statemsg.encode)
+        statemsg.encode = _timed("encode", statemsg.encode, fresh=False)
     node.TileNode.tick = _timed("tick", node.TileNode.tick)
     agent.Agent._send = _timed("send", agent.Agent._send)
     for m in ("read", "command", "hold"):
