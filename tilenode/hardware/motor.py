@@ -136,23 +136,24 @@ class MotorModel:
     def snapshot(self) -> tuple[Array, Array, bool]:
         """New (writable) arrays of the leg angles (rad) and speeds (rad/s), shape (3,),
         and :attr:`watchdog_tripped`."""
-        return (np.array(self._th), np.array(self._sp),
-                self._since_setpoint > self.config.watchdog)
+        return np.array(self._th), np.array(self._sp), self.watchdog_tripped
 
     def set_target_legs(self, theta: list[float]) -> None:
         """:meth:`set_target` of three plain floats (rad), e.g. a backend's checked command;
         the list is copied."""
         a, b, c = theta
-        self._tg = self.geometry.clamp_legs([float(a), float(b), float(c)])
+        self._aim([float(a), float(b), float(c)])
+
+    def _aim(self, legs: list[float]) -> None:
+        """The setpoint ``legs`` (rad, a new list), clamped; the watchdog restarts."""
+        self._tg = self.geometry.clamp_legs(legs)
         self.holding = False
         self._since_setpoint = 0.0
 
     def set_target(self, theta: ArrayLike) -> None:
         """New leg-angle setpoint (rad, shape (3,)), clamped to the leg limits; resets
         the watchdog."""
-        self._tg = self.geometry.clamp_legs(_three(theta, "target"))
-        self.holding = False
-        self._since_setpoint = 0.0
+        self._aim(_three(theta, "target"))
 
     def hold(self) -> None:
         """Ramp to zero speed (within max_accel) and stay there."""
