@@ -66,12 +66,9 @@ class _Restamped(Subscription):
 
     def __init__(self, sub: MemorySubscription, clock: Callable[[], float]) -> None:
         self._sub, self._clock = sub, clock
-        self._buf = sub._buf
 
     def drain(self) -> list[Message]:
-        if not self._buf:
-            return []
-        return self._sub.drain_stamped(self._clock())
+        return self._sub.drain_stamped(self._clock)
 
     def undeclare(self) -> None:
         self._sub.undeclare()

@@ -115,7 +115,10 @@ class MemoryHub:
 
     def route(self, key: str, payload: bytes, kind: str = "put") -> None:
         """Deliver a put (or delete) on ``key`` to every matching subscription."""
-        routes = self._routes(key)
+        self._deliver(self._routes(key), key, payload, kind)
+
+    def _deliver(self, routes: list[_Route], key: str, payload: bytes, kind: str) -> None:
+        """:meth:`route` to the subscriptions ``routes`` (those matching ``key``)."""
         if self.deferred or self.drop is not None:
             for r in routes:
                 self._send(r.owner, r.sink, key, payload, kind)
@@ -193,16 +196,9 @@ class _MemPub(Publisher):
 
     def put(self, payload: bytes) -> None:
         hub = self._hub
-        if hub.deferred or hub.drop is not None:
-            hub.route(self.key, bytes(payload))
-            return
-        # immediate: what MemoryHub.route does, with the routes kept between puts
-        if self._version != hub.version:
+        if self._version != hub.version:  # a subscription came or went: match again
             self._routes, self._version = hub._routes(self.key), hub.version
-        if self._routes:
-            msg = Message(self.key, bytes(payload), hub.clock(), "put")
-            for r in self._routes:
-                r.sink(msg)
+        hub._deliver(self._routes, self.key, bytes(payload), "put")
 
 
 class MemorySubscription(Subscription):
@@ -222,11 +218,13 @@ class MemorySubscription(Subscription):
         buf.clear()
         return out
 
-    def drain_stamped(self, now: float) -> list[Message]:
-        """:meth:`drain`, each sample stamped as received at ``now``."""
+    def drain_stamped(self, clock: Callable[[], float]) -> list[Message]:
+        """:meth:`drain`, each sample stamped as received at ``clock()`` (asked only when
+        there is a sample)."""
         buf = self._buf
         if not buf:
             return []
+        now = clock()
         out = [Message(m.key, m.payload, now, m.kind) for m in buf]
         buf.clear()
         return out
