@@ -46,7 +46,6 @@ def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
                     if margin is None or m < margin:
                         margin = m
         cmd = res.cmd
-        # tuples encode as the same msgpack arrays as lists: no copy needed
         theta_cmd = c.theta_cmd if res.theta is not None else None
         if res.reason and res.reason != reason:
             reason = f"{reason}; {res.reason}" if reason else res.reason
@@ -60,11 +59,9 @@ def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
         id=cfg.tile_id, index=node._index, material=node._material, backend=cfg.backend,
         rate=cfg.control.rate_hz, t=t, mono=now,
         version=cur.version if cur else 0, mode=sup.mode,
-        cmd=cmd if cmd is None or cmd.__class__ is tuple else list(cmd),
-        meas=meas if meas.__class__ is tuple else list(meas),
+        cmd=None if cmd is None else list(cmd), meas=list(meas),
         theta=_floats(leg.theta), speed=_floats(leg.speed),
-        theta_cmd=theta_cmd if theta_cmd is None or theta_cmd.__class__ is tuple
-        else list(theta_cmd),
+        theta_cmd=None if theta_cmd is None else list(theta_cmd),
         alpha=alpha, margin=margin, reason=reason, applied=applied,
         error=node.last_error, lateness=node.lateness,
         offset=sync.offset, offset_err=unc if math.isfinite(unc) else None,
