@@ -194,6 +194,7 @@ def test_an_agents_links_out_of_the_process_wait_in_the_outbox_the_rest_go_at_on
     from tilenode.hardware.backends.sim import SimBackend
     from tilenode.node.config import TickOutput
     from tilenode.runtime.agent import Agent, AgentConfig
+    from tilenode.runtime.held import HeldPuts
 
     clock = _Clock()
     net = MemoryHub(clock)  # stands for Zenoh
@@ -205,12 +206,11 @@ def test_an_agents_links_out_of_the_process_wait_in_the_outbox_the_rest_go_at_on
     got_e, got_n = Inbox(), Inbox()
     t1.local.subscribe(east, got_e.push)
     net.transport(4).subscribe(north, got_n.push)
-    agent.outbox = []
+    agent.outbox = HeldPuts(clock, hold=0.002)
     agent._send(TickOutput(None, False, [(east, b"e"), (north, b"n")], []))
     assert [m.payload for m in got_e.drain()] == [b"e"]  # in memory: at once
     assert got_n.drain() == [] and len(agent.outbox) == 1  # leaving: waits
-    for put, payload in agent.outbox:
-        put(payload)
+    agent.outbox.flush()
     assert [m.payload for m in got_n.drain()] == [b"n"]
     agent.outbox = None  # alone in its process: everything at once
     agent._send(TickOutput(None, False, [(north, b"n2")], []))

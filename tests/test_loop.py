@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from tilenode.runtime import loop, telemetry
+from tilenode.runtime import held, loop
 
 pytestmark = pytest.mark.timeout(30)
 
@@ -118,7 +118,7 @@ def test_a_groups_states_travel_together_within_the_hold() -> None:
     assert waited[0] >= 0.0
     # held up to HOLD (20 ms) and put at the next wake-up after it (a host stall of a few
     # hundred ms may hold a few longer)
-    assert waited[int(0.9 * len(waited))] < telemetry.HOLD + 0.01, waited[-10:]
+    assert waited[int(0.9 * len(waited))] < loop.STATE_HOLD + 0.01, waited[-10:]
     assert waited[len(waited) // 2] > 0.002  # held, not put at once
     for a in agents:
         assert a.put_at == sorted(a.put_at)  # each agent's states in the order made
@@ -138,13 +138,13 @@ def test_a_skewed_agent_clock_does_not_hold_a_groups_states() -> None:
     asyncio.run(_run(agents, 0.4))
     for a in agents:
         waited = sorted(p - m for m, p in a.put_at)
-        assert len(waited) > 10 and waited[len(waited) // 2] < telemetry.HOLD + 0.01, \
+        assert len(waited) > 10 and waited[len(waited) // 2] < loop.STATE_HOLD + 0.01, \
             waited[-5:]
 
 
 def test_telemetry_puts_in_order_once_the_oldest_has_waited() -> None:
     now = [0.0]
-    t = telemetry.Telemetry(lambda: now[0], hold=0.02)
+    t = held.HeldPuts(lambda: now[0], hold=0.02)
     out: list[bytes] = []
     assert not t.due()
     now[0] = 1.000
@@ -180,7 +180,7 @@ class LinkingAgent(FakeAgent):
         made = self.clock()
         put = lambda _payload, made=made: self.put_at.append((made, self.clock()))  # noqa: E731
         if self.outbox is not None:
-            self.outbox.append((put, b"link"))
+            self.outbox.add(put, b"link")
         else:
             put(b"link")
         return True

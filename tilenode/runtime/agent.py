@@ -27,7 +27,7 @@ from tilenode.node.config import NodeConfig, TickOutput
 from tilenode.node.control import ACTIVE, ControlConfig
 from tilenode.node.node import TileNode
 from tilenode.node.scheduler import Deadlines
-from tilenode.runtime.telemetry import Telemetry
+from tilenode.runtime.held import HeldPuts
 from tilenode.runtime.transport import Inbox, Publisher, Subscription, Transport
 from tilenode.runtime.zconfig import ZenohOptions
 
@@ -111,10 +111,10 @@ class Agent:
         self._transport: Transport | None = None
         #: where this agent's state puts wait to travel with its process's others (set by
         #: the loop of a group; None: put at once)
-        self.telemetry: Telemetry | None = None
+        self.telemetry: HeldPuts | None = None
         #: where this agent's link puts that leave the process wait until no tick of the
         #: group is due (set by the loop of a group; None: put at once)
-        self.outbox: list[tuple[Callable[[bytes], None], bytes]] | None = None
+        self.outbox: HeldPuts | None = None
         self._leaving: frozenset[str] = frozenset()
 
     @property
@@ -200,7 +200,7 @@ class Agent:
             if telemetry is not None and key == state_key:
                 telemetry.add(pubs[key].put, payload)
             elif outbox is not None and key in leaving:
-                outbox.append((pubs[key].put, payload))
+                outbox.add(pubs[key].put, payload)
             else:
                 pubs[key].put(payload)
         t = self._transport

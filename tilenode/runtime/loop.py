@@ -23,10 +23,9 @@ import asyncio
 import contextlib
 import heapq
 import time
-from collections.abc import Callable
 
 from tilenode.runtime.agent import Agent
-from tilenode.runtime.telemetry import Telemetry
+from tilenode.runtime.held import HeldPuts
 from tilenode.runtime.transport import Transport
 from tilenode.runtime.zconfig import ZenohOptions
 
@@ -34,6 +33,8 @@ from tilenode.runtime.zconfig import ZenohOptions
 YIELD_PERIOD = 0.05
 #: s: a group's ticks due this close together share one wake-up (a lone agent: none)
 COALESCE = 0.001
+#: s a state of a grouped agent may wait, so that the process's states travel together
+STATE_HOLD = 0.02
 #: s a group's link put to another process waits at most while ticks keep falling due
 LINK_HOLD = 0.002
 
@@ -64,14 +65,14 @@ async def _withdraw(agent: Agent, transport: Transport) -> None:
 async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> None:
     """Run the due ticks until ``stop``; agents that die (fault injection) leave ``live``."""
     mono = time.monotonic
-    coalesce = COALESCE if len(live) > 1 else 0.0
-    # a lone agent's puts leave together already (one tick's); a group's states are held
-    telemetry = Telemetry(mono) if len(live) > 1 else None
-    outbox: list[tuple[Callable[[bytes], None], bytes]] | None = [] if len(live) > 1 else None
+    group = len(live) > 1
+    coalesce = COALESCE if group else 0.0
+    # a lone agent's puts leave together already (one tick's); a group's are held
+    telemetry = HeldPuts(mono, STATE_HOLD) if group else None
+    outbox = HeldPuts(mono, LINK_HOLD) if group else None
     for a, _ in live:
         a.telemetry, a.outbox = telemetry, outbox
     # deadlines on the process's monotonic clock (an agent's own clock may be skewed)
-    held_since = 0.0  # when the oldest link in the outbox was held (process clock, s)
     heap = [(mono() + a.due_in(), n, a, t) for n, (a, t) in enumerate(live)]
     heapq.heapify(heap)
     next_yield = mono() + YIELD_PERIOD
@@ -87,36 +88,26 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
             continue
         while heap and heap[0][0] <= now:
             _, n, a, t = heapq.heappop(heap)
-            if outbox is not None and not outbox:
-                held_since = now
             if a.tick_due():
                 heapq.heappush(heap, (mono() + a.due_in(), n, a, t))
             else:  # died: withdrawn at once, no ramp (what it put so far goes first)
-                if outbox:
-                    _put_all(outbox)
+                if outbox is not None:
+                    outbox.flush()
                 if telemetry is not None:
                     telemetry.flush()
                 live.remove((a, t))
                 await _withdraw(a, t)
         # links leave when no tick is due any more (the ticks that fell due meanwhile run
         # first, without a sleep), or once the oldest has waited LINK_HOLD s
-        if outbox and (not heap or heap[0][0] > mono() or mono() - held_since >= LINK_HOLD):
-            _put_all(outbox)
+        if outbox and (not heap or heap[0][0] > mono() or outbox.due()):
+            outbox.flush()
         if telemetry is not None and telemetry.due():
             telemetry.flush()
-    if outbox:
-        _put_all(outbox)
-    if telemetry is not None:
-        telemetry.flush()
+    for held in (outbox, telemetry):
+        if held is not None:
+            held.flush()
     for a, _ in live:  # the ramp to rest puts at once
         a.telemetry = a.outbox = None
-
-
-def _put_all(held: list[tuple[Callable[[bytes], None], bytes]]) -> None:
-    """Put ``held`` in order and empty it."""
-    for put, payload in held:
-        put(payload)
-    held.clear()
 
 
 async def run_agents(agents: list[Agent], options: ZenohOptions, stop: asyncio.Event, *,

@@ -1,33 +1,33 @@
-"""The states of a process's agents, put together (see :class:`Telemetry`)."""
+"""Puts of a process's agents, held so that they travel together (see :class:`HeldPuts`)."""
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 
-#: s a state of a grouped agent may wait, so that the process's states travel together
-HOLD = 0.02
 
-
-class Telemetry:
-    """State puts of the agents of one process, held until the oldest has waited
-    ``hold`` s and then put one after another.
+class HeldPuts:
+    """Puts of the agents of one process, held until the oldest has waited ``hold`` s (or
+    the owner flushes them earlier) and then put one after another.
 
     A put made alone wakes Zenoh's send thread, then the router's receiving and sending
-    threads and every subscriber's, once per message; puts made together share those wake-ups
-    and travel in one batch. On this 2-core VM, ten 516-byte puts in a row cost 38 µs of CPU
-    each (publisher, router and subscriber in one process), puts 100 µs apart 99 µs each.
-    States are telemetry with their own time stamps, so a few ms more on their way change
-    nothing a tile relies on; link messages are never held.
+    threads and every subscriber's, once per message; puts made together share those
+    wake-ups and travel in one batch. On this 2-core VM a 109-byte put costs the process
+    30-31 µs in a burst of ten and 87-114 µs alone after a sleep
+    (``bench/bench_zenoh_put.py``). The loop of a group holds its states this way
+    (a state carries its own time stamps, so a few ms more on its way change nothing a
+    tile relies on) and, for a shorter time, its links to other processes.
     """
 
-    def __init__(self, clock: Callable[[], float] = time.monotonic, hold: float = HOLD) -> None:
+    def __init__(self, clock: Callable[[], float], hold: float) -> None:
         """``clock``: the process's monotonic clock (s), not an agent's, which fault
-        injection may skew."""
+        injection may skew; ``hold`` in s."""
         self.clock, self.hold = clock, hold
         self._held: list[tuple[Callable[[bytes], None], bytes]] = []
         self._since = math.inf
+
+    def __len__(self) -> int:
+        return len(self._held)
 
     def add(self, put: Callable[[bytes], None], payload: bytes) -> None:
         """Hold one put (``put(payload)`` later)."""
