@@ -10,7 +10,12 @@ from tilenode.cli import group
 from tilenode.cli.agent import build_parser, make_config
 from tilenode.core.arrayspec import ArraySpec, grid_tiles
 from tilenode.hardware.backends.sim import SimBackend
-from tilenode.node.config import BORDER_CLUSTER, border_phases, checkerboard_phase
+from tilenode.node.config import (
+    BORDER_CLUSTER,
+    border_phases,
+    checkerboard_phase,
+    group_phases,
+)
 from tilenode.runtime.agent import Agent
 
 pytestmark = pytest.mark.timeout(30)
@@ -65,12 +70,22 @@ def test_a_groups_border_tiles_tick_together_in_clusters_and_the_rest_spread() -
         assert lo <= p < lo + 0.5
     # a lone process: no border
     assert border_phases(array, range(1, 101)) == {}
-    # what `tilenode group` runs: border tiles on their phase, the rest spread by id;
-    # --tick-phase wins
+    # what `tilenode group` runs: border tiles on their phase, the rest in clusters of at
+    # most BORDER_CLUSTER between them; --tick-phase wins
     args = group.build_parser().parse_args(["--grid", "10x10", "--tiles", "1-50"])
     ran = {c.tile_id: c.node().phase for c in group.agent_configs(args, array)}
+    assert ran == group_phases(array, range(1, 51))
     assert all(ran[t] == phases[t] for t in phases)
-    assert len({ran[t] for t in range(1, 41)}) == 40
+    inside = Counter(ran[t] for t in range(1, 41))
+    assert sorted(inside.values()) == [8] * 5  # 40 tiles in 5 clusters of 8, by id
+    assert ran[1] == ran[8] != ran[9]
+    # the clusters share the period evenly with the border's (0 and 1/2): 1/8 apart
+    assert sorted({*inside, *phases.values()}) == [0.0, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75]
+    # a process without a border: all in clusters; over Zenoh: spread by id
+    assert Counter(group_phases(array, range(1, 101)).values()).most_common(1)[0][1] == 8
+    args = group.build_parser().parse_args(["--grid", "10x10", "--tiles", "1-50",
+                                            "--links-over-zenoh"])
+    assert len({c.node().phase for c in group.agent_configs(args, array)}) == 50
     args = group.build_parser().parse_args(["--grid", "10x10", "--tiles", "1-50",
                                             "--tick-phase", "0.25"])
     assert {c.node().phase for c in group.agent_configs(args, array)} == {0.25}

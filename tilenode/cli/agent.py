@@ -74,8 +74,8 @@ def make_config(args: argparse.Namespace, tile_id: int | None = None,
 
     Without ``--tick-phase`` a tile ``alone`` in its process ticks on the checkerboard
     phase of its index (:func:`~tilenode.node.config.checkerboard_phase`); the tiles of a
-    group keep the spread by id (their links stay in the process, and a group's ticks
-    spread over the period share its one core evenly)."""
+    group keep the spread by id here (`tilenode group` then places them in clusters,
+    :func:`~tilenode.node.config.group_phases`)."""
     from tilenode.core.arrayspec import parse_index
     from tilenode.node.clocksync import ClockConfig
     from tilenode.node.control import ControlConfig

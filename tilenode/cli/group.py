@@ -85,19 +85,20 @@ def _deaths(specs: list[str], ids: list[int], array_ids: set[int]) -> dict[int, 
 
 def agent_configs(args: argparse.Namespace, array: ArraySpec) -> list[AgentConfig]:
     """The configurations of the group's agents (``--tiles`` of ``array``): a tile with a
-    link to another process on its border phase unless ``--tick-phase`` is given
-    (:func:`~tilenode.node.config.border_phases`), the rest spread by id."""
+    link to another process on its border phase, the rest in clusters between
+    (:func:`~tilenode.node.config.group_phases`), unless ``--tick-phase`` is given; with
+    ``--links-over-zenoh`` spread by id."""
     import dataclasses
 
     from tilenode.cli.agent import make_config
-    from tilenode.node.config import border_phases
+    from tilenode.node.config import group_phases
 
     ids = parse_ids(args.tiles)
     unknown = [i for i in ids if i not in array.tiles]
     if unknown:
         raise CliError(f"--tiles: ids {unknown} are not in the array (1..{max(array.tiles)})")
     deaths = _deaths(args.test_die, ids, set(array.tiles))
-    phases = border_phases(array, ids) if args.tick_phase is None and \
+    phases = group_phases(array, ids) if args.tick_phase is None and \
         not args.links_over_zenoh else {}
     configs = []
     for i in ids:

@@ -13,7 +13,9 @@ from tilenode.node.control import ControlConfig, Legs
 
 #: golden-ratio steps spread tiles' tick phases over the period by id
 _GOLDEN = 0.6180339887498949
-#: most tiles of a group, of one checkerboard colour, that share a border phase
+#: most tiles of a group that share a phase: a border phase (of one checkerboard colour)
+#: or a phase of the tiles inside (a cluster's ticks run back to back in one wake-up, so
+#: its last tile is up to BORDER_CLUSTER − 1 ticks late)
 BORDER_CLUSTER = 8
 
 
@@ -41,7 +43,7 @@ def border_phases(array: ArraySpec, hosted: Iterable[int]) -> dict[int, float]:
     of at most :data:`BORDER_CLUSTER` by id, each further cluster of a colour moved along
     its half of the period by golden-ratio steps (a cluster's ticks run back to back, so
     a bigger one would make its last tile late). Tiles inside the process are not in the
-    result (they keep the spread by id).
+    result (:func:`group_phases` places them).
     """
     here = {tid: array.tiles[tid] for tid in hosted}
     inside = set(here.values())
@@ -55,6 +57,43 @@ def border_phases(array: ArraySpec, hosted: Iterable[int]) -> dict[int, float]:
         k, rank[colour] = rank[colour] // BORDER_CLUSTER, rank[colour] + 1
         out[tid] = 0.5 * colour + 0.5 * ((k * _GOLDEN) % 1.0)
     return out
+
+
+def group_phases(array: ArraySpec, hosted: Iterable[int]) -> dict[int, float]:
+    """Tick phases (fractions of the period) for every tile of one process (``hosted``: tile
+    ids of ``array``): tile id → phase.
+
+    The border tiles as :func:`border_phases` places them; the tiles inside in clusters of
+    at most :data:`BORDER_CLUSTER` by id (neighbouring rows of a grid), each cluster at the
+    middle of the widest gap the clusters placed before it left on the period. A process
+    wakes once a cluster, and a cluster's ticks run back to back: fewer wake-ups, each
+    with its caches warm from the tick before (100 tiles in two processes: 163–172
+    against 171–178 µs of CPU a tile-tick, measured interleaved), for at most
+    ``BORDER_CLUSTER − 1`` ticks of lateness.
+    """
+    ids = sorted(hosted)
+    out = border_phases(array, ids)
+    taken = sorted(set(out.values()))
+    inside = [tid for tid in ids if tid not in out]
+    for start in range(0, len(inside), BORDER_CLUSTER):
+        phase = _widest_gap(taken)
+        for tid in inside[start:start + BORDER_CLUSTER]:
+            out[tid] = phase
+        taken = sorted([*taken, phase])
+    return out
+
+
+def _widest_gap(taken: list[float]) -> float:
+    """The middle of the widest gap between the sorted phases ``taken`` on the circle of
+    the period (the first such gap; 0 when nothing is taken)."""
+    if not taken:
+        return 0.0
+    best, at = -1.0, 0.0
+    for i, p in enumerate(taken):
+        q = taken[i + 1] if i + 1 < len(taken) else taken[0] + 1.0
+        if q - p > best:
+            best, at = q - p, p + 0.5 * (q - p)
+    return at % 1.0
 
 
 @dataclass(frozen=True)

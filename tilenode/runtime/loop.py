@@ -7,14 +7,15 @@ event loop between ticks (the transport's threads fill the agents' inboxes, the 
 backend has its own thread), so the loop gets one pass every :data:`YIELD_PERIOD` s, for
 signals: a stop is seen within that.
 
-Agents of a group spread their deadlines over the period (by tile id), a few hundred µs
-apart at 50 agents and 50 Hz. Waking for each would cost more than the ticks' own work:
-ticks due within :data:`COALESCE` s of each other run in one wake-up (each a little late,
-never early). The link messages a group's ticks put through Zenoh (to tiles of other
-processes) wait until no tick is due (at most :data:`LINK_HOLD` s) and then go one after
-another: a put made alone wakes Zenoh's send thread (a system call, tens of µs here), the
-router's and the receiver's, puts made together share those wake-ups. The tiles with
-such links tick together for that (:func:`~tilenode.node.config.border_phases`).
+Agents of a group tick in clusters spread over the period
+(:func:`~tilenode.node.config.group_phases`; spread by tile id when none is given). Waking
+for each tick would cost more than the tick's own work: ticks due within :data:`COALESCE`
+s of each other run in one wake-up (each a little late, never early). The link messages
+a group's ticks put through Zenoh (to tiles of other processes) wait until no tick is due
+(at most :data:`LINK_HOLD` s) and then go one after another: a put made alone wakes
+Zenoh's send thread (a system call, tens of µs here), the router's and the receiver's,
+puts made together share those wake-ups. The tiles with such links tick together for
+that (:func:`~tilenode.node.config.border_phases`).
 """
 
 from __future__ import annotations
