@@ -77,6 +77,23 @@ def test_a_group_runs_every_tick_late_by_at_most_the_coalescing_never_early() ->
     assert wakeups < 0.8 * len(stamps), (wakeups, len(stamps))
 
 
+def test_a_groups_clusters_tick_in_one_wake_up_each() -> None:
+    from tilenode.core.arrayspec import ArraySpec, grid_tiles
+    from tilenode.node.config import group_phases
+
+    period = 0.02
+    # the 50 tiles of the first process of a 10 × 10 array, on the phases `tilenode group`
+    # gives them: 7 clusters (two of the border, five inside)
+    phases = group_phases(ArraySpec(tiles=grid_tiles(10, 10)), range(1, 51))
+    agents = [FakeAgent(period, 0.01 + p * period) for p in phases.values()]
+    ran_for = asyncio.run(_run(agents, 0.5))
+    stamps = sorted(ran for a in agents for _, ran in a.ran)
+    assert len(stamps) > 0.8 * 50 * ran_for / period
+    wakeups = 1 + sum(b - a > 0.0003 for a, b in itertools.pairwise(stamps))
+    # one wake-up a cluster and period (the ticks of the whole group spread by id: ~20)
+    assert wakeups <= 7 * (ran_for / period + 1), (wakeups, ran_for)
+
+
 def test_a_dead_agent_is_withdrawn_and_the_others_carry_on() -> None:
     alive, dying = FakeAgent(0.01, 0.005), FakeAgent(0.01, 0.007, die_after=5)
     asyncio.run(_run([alive, dying], 0.3))
