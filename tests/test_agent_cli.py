@@ -11,7 +11,7 @@ from tilenode.cli.agent import build_parser, make_config
 from tilenode.core.arrayspec import ArraySpec, grid_tiles
 from tilenode.hardware.backends.sim import SimBackend
 from tilenode.node.config import (
-    BORDER_CLUSTER,
+    CLUSTER,
     border_phases,
     checkerboard_phase,
     group_phases,
@@ -59,19 +59,19 @@ def test_a_groups_border_tiles_tick_together_in_clusters_and_the_rest_spread() -
     # on their checkerboard phase: five a colour, ticking together
     assert {t: p for t, p in phases.items()} == {
         t: checkerboard_phase(array.tiles[t]) for t in range(41, 51)}
-    # a longer border: clusters of at most BORDER_CLUSTER a phase, within its colour's half
+    # a longer border: clusters of at most CLUSTER a phase, within its colour's half
     wide = ArraySpec(tiles=grid_tiles(2, 40))  # 40 tiles a row
     ph = border_phases(wide, range(1, 41))
     assert len(ph) == 40
     count = Counter(ph.values())
-    assert max(count.values()) == BORDER_CLUSTER and len(count) == 6
+    assert max(count.values()) == CLUSTER and len(count) == 6
     for t, p in ph.items():
         lo = checkerboard_phase(wide.tiles[t])
         assert lo <= p < lo + 0.5
     # a lone process: no border
     assert border_phases(array, range(1, 101)) == {}
     # what `tilenode group` runs: border tiles on their phase, the rest in clusters of at
-    # most BORDER_CLUSTER between them; --tick-phase wins
+    # most CLUSTER between them; --tick-phase wins
     args = group.build_parser().parse_args(["--grid", "10x10", "--tiles", "1-50"])
     ran = {c.tile_id: c.node().phase for c in group.agent_configs(args, array)}
     assert ran == group_phases(array, range(1, 51))

@@ -15,8 +15,8 @@ from tilenode.node.control import ControlConfig, Legs
 _GOLDEN = 0.6180339887498949
 #: most tiles of a group that share a phase: a border phase (of one checkerboard colour)
 #: or a phase of the tiles inside (a cluster's ticks run back to back in one wake-up, so
-#: its last tile is up to BORDER_CLUSTER − 1 ticks late)
-BORDER_CLUSTER = 8
+#: its last tile is up to CLUSTER − 1 ticks late)
+CLUSTER = 8
 
 
 def checkerboard_phase(index: Index) -> float:
@@ -40,7 +40,7 @@ def border_phases(array: ArraySpec, hosted: Iterable[int]) -> dict[int, float]:
     one after another share those wake-ups (see :mod:`tilenode.runtime.loop`). So border
     tiles tick together: on their :func:`checkerboard_phase` (the tiles facing them across
     the border, of the other colour, then tick together half a period away), in clusters
-    of at most :data:`BORDER_CLUSTER` by id, each further cluster of a colour moved along
+    of at most :data:`CLUSTER` by id, each further cluster of a colour moved along
     its half of the period by golden-ratio steps (a cluster's ticks run back to back, so
     a bigger one would make its last tile late). Tiles inside the process are not in the
     result (:func:`group_phases` places them).
@@ -54,7 +54,7 @@ def border_phases(array: ArraySpec, hosted: Iterable[int]) -> dict[int, float]:
     rank = [0, 0]
     for tid in border:
         colour = (here[tid][0] + here[tid][1]) % 2
-        k, rank[colour] = rank[colour] // BORDER_CLUSTER, rank[colour] + 1
+        k, rank[colour] = rank[colour] // CLUSTER, rank[colour] + 1
         out[tid] = 0.5 * colour + 0.5 * ((k * _GOLDEN) % 1.0)
     return out
 
@@ -64,20 +64,20 @@ def group_phases(array: ArraySpec, hosted: Iterable[int]) -> dict[int, float]:
     ids of ``array``): tile id → phase.
 
     The border tiles as :func:`border_phases` places them; the tiles inside in clusters of
-    at most :data:`BORDER_CLUSTER` by id (neighbouring rows of a grid), each cluster at the
+    at most :data:`CLUSTER` by id (neighbouring rows of a grid), each cluster at the
     middle of the widest gap the clusters placed before it left on the period. A process
     wakes once a cluster, and a cluster's ticks run back to back: fewer wake-ups, each
-    with its caches warm from the tick before (100 tiles in two processes: 163–172
-    against 171–178 µs of CPU a tile-tick, measured interleaved), for at most
-    ``BORDER_CLUSTER − 1`` ticks of lateness.
+    with its caches warm from the tick before (100 tiles in two processes: 164–169
+    against 174–176 µs of CPU a tile-tick, measured interleaved), for at most
+    ``CLUSTER − 1`` ticks of lateness.
     """
     ids = sorted(hosted)
     out = border_phases(array, ids)
     taken = sorted(set(out.values()))
     inside = [tid for tid in ids if tid not in out]
-    for start in range(0, len(inside), BORDER_CLUSTER):
+    for start in range(0, len(inside), CLUSTER):
         phase = _widest_gap(taken)
-        for tid in inside[start:start + BORDER_CLUSTER]:
+        for tid in inside[start:start + CLUSTER]:
             out[tid] = phase
         taken = sorted([*taken, phase])
     return out
