@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tilenode.hardware.motor import MotorConfig, MotorModel
-from tilenode.hardware.motor_linear import linear_pd
+from tilenode.hardware.motor_linear import LinearPD, linear_pd
 
 #: the defaults (underdamped), an overdamped pair (real eigenvalues: Lyapunov metric),
 #: a slow-substep one and a tight-limit one
@@ -158,6 +158,45 @@ def test_the_bound_proves_the_free_run_clamp_free(
         assert abs(kv * (-kp * e[0] - e[1])) <= cfg.max_accel
         assert abs(e[1]) <= cfg.max_speed
         e = a @ e
+
+
+def _screened_agrees(lin: LinearPD, u: float, s: float) -> bool:
+    w00, w01, w10, w11 = lin.w
+    z0, z1 = w00 * u + w01 * s, w10 * u + w11 * s  # as MotorModel._step_linear has it
+    return lin.admits_at(u, s, z0 * z0 + z1 * z1) == lin.admits(u, s)
+
+
+@settings(max_examples=300, deadline=None)
+@given(cfg=st.sampled_from(CONFIGS), u=st.floats(-1.0, 1.0), s=st.floats(-3.0, 3.0),
+       scale=st.floats(0.0, 6.0))
+def test_the_screened_facet_check_answers_as_the_full_one(
+        cfg: MotorConfig, u: float, s: float, scale: float) -> None:
+    """admits_at (only the facets its ||W e||^2 does not clear) gives admits' answer, for
+    states from inside the proved ball (scale ≤ 1) to past the last screened facet (about
+    4.5 here)."""
+    lin = linear_pd(cfg)
+    assert lin is not None
+    w = np.array(lin.w).reshape(2, 2)
+    norm2 = float(np.sum((w @ np.array([u, s])) ** 2))
+    if norm2 == 0.0:
+        return
+    k = scale * math.sqrt(lin.r2_const / norm2)
+    assert _screened_agrees(lin, u * k, s * k)
+
+
+@pytest.mark.parametrize("cfg", CONFIGS)
+def test_the_screen_is_right_where_it_is_tight(cfg: MotorConfig) -> None:
+    """Every facet, at and around its limit along the direction in which ||W e|| is
+    smallest for it (where |c e| <= ||c W^-1|| ||W e|| holds with equality): admits_at
+    answers as admits (a screen 1e-4 too generous fails here)."""
+    lin = linear_pd(cfg)
+    assert lin is not None
+    w_inv = np.linalg.inv(np.array(lin.w).reshape(2, 2))
+    for c0, c1, lim in lin.facets:
+        g = np.array([c0, c1]) @ w_inv  # c e = g · (W e)
+        for t in (0.999, 0.99999, 1.0, 1.00001, 1.00005, 1.001, 1.01):
+            u, s = (w_inv @ (g * (t * lim / float(g @ g)))).tolist()
+            assert _screened_agrees(lin, u, s), (c0, c1, lim, t)
 
 
 def test_gains_that_do_not_contract_keep_the_loop() -> None:
