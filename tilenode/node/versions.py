@@ -86,8 +86,7 @@ class PatternVersions:
         return cur, prev, taken
 
     def _blended(self, t: float, current: Versioned, previous: Versioned | None) -> Pose:
-        k = self._k_cache.get(current.version)
-        pose = current.pattern.pose(t, self.k(current) if k is None else k)
+        pose = current.pattern.pose(t, self.k(current))
         if previous is None:
             return pose
         w = (t - current.apply_at) / self.blend
