@@ -46,9 +46,9 @@ def border_phases(array: ArraySpec, hosted: Iterable[int]) -> dict[int, float]:
     result (:func:`group_phases` places them).
     """
     here = {tid: array.tiles[tid] for tid in hosted}
-    inside = set(here.values())
+    indices = set(here.values())
     border = sorted(tid for tid, idx in here.items()
-                    if any(ln.neighbour not in inside
+                    if any(ln.neighbour not in indices
                            for ln in array.links_of(idx, known_only=True).values()))
     out: dict[int, float] = {}
     rank = [0, 0]
