@@ -35,6 +35,7 @@ with no twist about its normal.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
@@ -137,7 +138,7 @@ def forward(theta: Triple, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Pose:
     # max(−1, min(1, nz)) as conditionals (the same value, NaN included): builtins cost more
     c = nz if nz < 1.0 else 1.0
     phi = 2.0 * math.acos(c if c > -1.0 else -1.0)
-    if math.hypot(nx, ny) > LEVEL_EPS:
+    if math.sqrt(nx * nx + ny * ny) > LEVEL_EPS:
         delta = math.atan2(ny, nx)
         if delta <= -math.pi:
             delta = math.pi
@@ -161,21 +162,21 @@ def inverse(pose: Triple, geometry: TileGeometry = DEFAULT_GEOMETRY,
     sh = math.sin(half)
     nx, ny, nz = sh * math.cos(delta), sh * math.sin(delta), math.cos(half)
     d, a, rad = r / 2.0, geometry.half_leg, geometry.base_radius
-    asin, atan2, hypot = math.asin, math.atan2, math.hypot
+    asin, atan2, sqrt = math.asin, math.atan2, math.sqrt
     # unrolled over the legs: the same arithmetic as one loop, without its frames
     (u0x, u0y), (u1x, u1y), (u2x, u2y) = geometry.leg_units
     c = nx * u0x + ny * u0y
-    s = (d - rad * c) / (a * hypot(c, nz))
+    s = (d - rad * c) / (a * sqrt(c * c + nz * nz))
     if s > 1.0 + 1e-9 or s < -1.0 - 1e-9:
         return None, False
     t0 = asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) - atan2(c, nz)
     c = nx * u1x + ny * u1y
-    s = (d - rad * c) / (a * hypot(c, nz))
+    s = (d - rad * c) / (a * sqrt(c * c + nz * nz))
     if s > 1.0 + 1e-9 or s < -1.0 - 1e-9:
         return None, False
     t1 = asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) - atan2(c, nz)
     c = nx * u2x + ny * u2y
-    s = (d - rad * c) / (a * hypot(c, nz))
+    s = (d - rad * c) / (a * sqrt(c * c + nz * nz))
     if s > 1.0 + 1e-9 or s < -1.0 - 1e-9:
         return None, False
     t2 = asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) - atan2(c, nz)
@@ -241,6 +242,14 @@ def alpha(pose_a: Triple, pose_b: Triple, offset: tuple[float, float], edge: flo
                         facing_plan(offset))
 
 
+def _dist(p: Vec, q: Vec) -> float:
+    """Distance (mm) of two points: √(dx² + dy² + dz²), summed left to right (not
+    ``math.dist``, whose compensated sum the compiled kernels would have to copy to give
+    the same bits)."""
+    dx, dy, dz = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
 def _flat_matchings() -> tuple[tuple[int, int], ...]:
     out = []
     for a0, a1 in EDGES:
@@ -258,7 +267,7 @@ MATCHINGS = _flat_matchings()
 def alpha_corners(ca: list[Vec], cb: list[Vec]) -> float:
     """α (mm) from two plates' corners in one frame, over every edge matching (the first
     shortest in :data:`MATCHINGS` order wins a tie)."""
-    dist = math.dist
+    dist = _dist
     d = [dist(p, q) for p in ca for q in cb]
     best_sum, bi, bj = math.inf, 0, 0
     for i, j in MATCHINGS:
@@ -316,7 +325,7 @@ def alpha_facing(ca: list[Vec], cb: list[Vec], plan: FacingPlan | None) -> float
     axis, sign, (a0, a1), (an0, an1), straight_first = plan
     # b's facing corners are a's back ones, b's back corners a's facing ones
     pa0, pa1, qb0, qb1 = ca[a0], ca[a1], cb[an0], cb[an1]
-    dist = math.dist
+    dist = _dist
     d00, d11, d01, d10 = dist(pa0, qb0), dist(pa1, qb1), dist(pa0, qb1), dist(pa1, qb0)
     s1, s2 = d00 + d11, d01 + d10
     # conditional expressions, not min/max: a dozen builtin calls cost more than the rest
@@ -338,3 +347,27 @@ def alpha_facing(ca: list[Vec], cb: list[Vec], plan: FacingPlan | None) -> float
             return d00 if d00 >= d11 else d11
         return d01 if d01 >= d10 else d10
     return alpha_corners(ca, cb)
+
+
+#: The Python definitions of the functions :mod:`tilenode.core._kernels` compiles, by name
+#: (kept when the compiled ones replace them: the tests hold the two to the same bits)
+PYTHON = {"corners": corners, "alpha_corners": alpha_corners, "alpha_facing": alpha_facing,
+          "forward": forward, "inverse": inverse}
+
+
+def _compiled() -> bool:
+    """Take the compiled twins of :data:`PYTHON` when they were built (the same results to
+    the bit, see :mod:`tilenode.core._kernels`); ``TILENODE_PURE=1`` keeps the Python."""
+    if os.environ.get("TILENODE_PURE", "") not in ("", "0"):
+        return False
+    try:
+        from tilenode.core import _kernels  # type: ignore[attr-defined]
+    except ImportError:
+        return False
+    _kernels._load_matchings(MATCHINGS)
+    globals().update({name: getattr(_kernels, name) for name in PYTHON})
+    return True
+
+
+#: True when the per-tick functions of this module are the compiled ones
+COMPILED = _compiled()

@@ -1,0 +1,91 @@
+"""The compiled kernels (``tilenode/core/_kernels.pyx``) give the same bits as the Python
+definitions in :mod:`tilenode.core.kinematics`, so a tile moves the same with or without
+them; and the package takes them when they were built, unless ``TILENODE_PURE=1``."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tilenode.core import kinematics as kin
+
+_kernels = pytest.importorskip("tilenode.core._kernels",
+                               reason="the compiled kernels were not built")
+PY = kin.PYTHON
+
+angle = st.floats(-7.0, 7.0, allow_nan=False)
+tilt = st.floats(-0.8, 0.8, allow_nan=False)
+height = st.floats(20.0, 160.0, allow_nan=False)
+pose_st = st.tuples(angle, tilt, height)
+legs_st = st.tuples(*[st.floats(-0.5, 2.0, allow_nan=False)] * 3)
+offset_st = st.sampled_from([(170.0, 0.0), (-170.0, 0.0), (0.0, 170.0), (0.0, -170.0),
+                             (150.5, 0.0), (160.0, 12.0), (0.0, 0.0)])
+
+
+def same(a: object, b: object) -> bool:
+    """Equal, NaN included (a NaN only where the other has one)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (math.isnan(a) and math.isnan(b))
+    if isinstance(a, tuple | list) and isinstance(b, tuple | list):
+        return type(a) is type(b) and len(a) == len(b) and all(map(same, a, b))
+    return a == b
+
+
+def test_the_package_uses_the_compiled_kernels_when_they_were_built() -> None:
+    assert kin.COMPILED
+    for name in PY:
+        assert getattr(kin, name) is getattr(_kernels, name)
+        assert PY[name] is not getattr(_kernels, name)
+
+
+@pytest.mark.timeout(60)
+def test_tilenode_pure_keeps_the_python_definitions() -> None:
+    code = ("from tilenode.core import kinematics as k; "
+            "print(k.COMPILED, k.corners is k.PYTHON['corners'])")
+    env = {**os.environ, "TILENODE_PURE": "1"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, timeout=50, check=True).stdout.split()
+    assert out == ["False", "True"]
+
+
+@settings(max_examples=400, deadline=None)
+@given(pose_st, pose_st, offset_st, st.sampled_from([150.0, 120.0]),
+       st.sampled_from([0.0, 3.5]))
+def test_corners_and_alpha_are_the_same_bits(a, b, offset, edge, hgt) -> None:
+    ca, cb = PY["corners"](a, edge, hgt), PY["corners"](b, edge, hgt, offset)
+    assert same(_kernels.corners(a, edge, hgt), ca)
+    assert same(_kernels.corners(b, edge, hgt, offset), cb)
+    plan = kin.facing_plan(offset)
+    assert same(_kernels.alpha_facing(ca, cb, plan), PY["alpha_facing"](ca, cb, plan))
+    assert same(_kernels.alpha_corners(ca, cb), PY["alpha_corners"](ca, cb))
+
+
+@settings(max_examples=400, deadline=None)
+@given(legs_st, pose_st)
+def test_forward_and_inverse_are_the_same_bits(legs, pose) -> None:
+    assert same(_kernels.forward(legs), PY["forward"](legs))
+    assert same(_kernels.inverse(pose), PY["inverse"](pose))
+    back = PY["forward"](legs)
+    assert same(_kernels.inverse(back), PY["inverse"](back))
+
+
+def test_edge_cases_answer_as_python() -> None:
+    nan, inf = math.nan, math.inf
+    for legs in [(nan, 0.1, 0.2), (inf, 0.0, 0.0), (0.0, 0.0, 0.0), (1.2, 1.2, 1.2)]:
+        assert same(_kernels.forward(legs), PY["forward"](legs))
+    for pose in [(0.0, 0.0, 0.0), (nan, 0.1, 70.0), (0.3, 0.2, inf), (0.0, 0.0, 300.0),
+                 (1.0, math.pi, 70.0), (0.0, 0.0, -10.0)]:
+        assert same(_kernels.inverse(pose), PY["inverse"](pose))
+    for bad in [(inf, 0.1, 70.0), (0.1, -inf, 70.0)]:
+        with pytest.raises(ValueError):
+            PY["corners"](bad)
+        with pytest.raises(ValueError):
+            _kernels.corners(bad)
+    with pytest.raises(ValueError, match="corners"):
+        _kernels.alpha_corners([(0.0, 0.0, 0.0)] * 3, [(0.0, 0.0, 0.0)] * 4)
