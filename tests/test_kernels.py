@@ -89,3 +89,55 @@ def test_edge_cases_answer_as_python() -> None:
             _kernels.corners(bad)
     with pytest.raises(ValueError, match="corners"):
         _kernels.alpha_corners([(0.0, 0.0, 0.0)] * 3, [(0.0, 0.0, 0.0)] * 4)
+
+
+# ----- the guard's link scan --------------------------------------------------------
+
+def _scans() -> tuple[object, object]:
+    from tilenode.node.guard import EXTRAPOLATE_TICKS, _extrapolate
+    from tilenode.node.linkscan import PyLinkScan
+    static = {"N": (kin.facing_plan((0.0, 170.0)), (0.0, 170.0), 12.0),
+              "E": (kin.facing_plan((172.5, 0.0)), (172.5, 0.0), 14.0),
+              "S": (kin.facing_plan((0.0, -170.0)), (0.0, -170.0), 12.5),
+              "W": (None, (-170.0, 3.0), 13.0)}  # off-axis: the full matching search
+    args = (static, 150.0, 2.5, 190.0, _extrapolate, EXTRAPOLATE_TICKS)
+    return PyLinkScan(*args), _kernels.LinkScan(*args)
+
+
+near_pose = st.tuples(st.floats(-3.2, 3.2), st.floats(0.0, 0.3), st.floats(60.0, 110.0))
+neighbour_st = st.fixed_dictionaries({
+    "next": near_pose,
+    "cmd": st.one_of(st.none(), st.just("next"), near_pose),
+    "meas": st.one_of(st.just("next"), st.just("cmd"), near_pose),
+    "mode": st.sampled_from(["active", "hold"]),
+    "age": st.one_of(st.none(), st.floats(0.0, 0.3)),
+})
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.dictionaries(st.sampled_from(["N", "E", "S", "W", "Z"]), neighbour_st),
+       st.lists(st.tuples(near_pose, st.booleans()), min_size=1, max_size=4),
+       st.sampled_from([0.0, 0.02]), st.sampled_from([0.5, 1.0, 4.0]))
+def test_the_link_scan_is_the_same_bits(table, poses, dt, zone) -> None:
+    from tilenode.node.neighbours import Neighbour
+    t = 10.0
+    nbs = {}
+    for d, n in table.items():
+        nxt = n["next"]
+        cmd = nxt if n["cmd"] == "next" else n["cmd"]
+        meas = {"next": nxt, "cmd": cmd if cmd is not None else nxt}.get(n["meas"], n["meas"])
+        age = n["age"]
+        nbs[d] = Neighbour(nxt, meas, n["mode"], 0.0, cmd=cmd,
+                           t=None if age is None else t - age)
+    py, c = _scans()
+    for scan in (py, c):
+        scan.begin(nbs, t, dt)
+    assert c.dirs == py.dirs and c.lims == py.lims
+    assert "Z" not in c.dirs  # a direction without a link is not checked
+    for pose, exact in poses:  # several scans a tick, lazily filled corners included
+        assert same(c.scan(pose, exact, zone), py.scan(pose, exact, zone))
+
+
+def test_the_guard_uses_the_compiled_link_scan() -> None:
+    from tilenode.node import linkscan
+    assert linkscan.LinkScan is _kernels.LinkScan

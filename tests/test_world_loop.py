@@ -10,6 +10,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
+from sim.world import service
 from sim.world.layout import make_layout
 from sim.world.steer import SteerConfig
 from sim.world.virtual import VirtualWorld
@@ -63,18 +64,34 @@ def test_a_killed_tile_under_the_object_holds_its_neighbours_and_the_object_is_s
     assert vw.steer_log[-1].mode == "stuck"
 
 
-def test_a_strip_that_rings_is_stepped_fine_before_the_world_fails() -> None:
-    """The 6-state row carries the disk along −x as along +x (22.8 s over three tiles):
-    a strip going taut between two saturated plates rings, and the world steps it in
-    substeps (``rung``) instead of failing and restarting at rest with the disk back on
-    its first tile."""
+def _row_along_minus_x(monkeypatch: pytest.MonkeyPatch,
+                       fine_at: float) -> tuple[VirtualWorld, float]:
+    """The disk carried from tile (2, 0) along −x, ``STRETCH_FINE`` set to ``fine_at`` mm;
+    the world and the disk's time (s) when the pattern was set."""
+    monkeypatch.setattr(service, "STRETCH_FINE", fine_at)
     vw = VirtualWorld(make_layout("1x3", 240, 100, ["disk@2,0"]), tolerance=TOL)
     vw.run(3.0)
     t0 = vw.latest("disk").t
-    vw.put("dms/pattern/set", json.dumps({"preset": "S100_240", "delta": math.pi}).encode())
+    # a heading 0.01 rad off −x: the strips between the saturated plates go taut enough
+    # to ring on the way (exactly −x they stay just under STRETCH_FINE)
+    vw.put("dms/pattern/set",
+           json.dumps({"preset": "S100_240", "delta": math.pi + 0.01}).encode())
     vw.run(30.0, lambda w: w.latest("disk").pos[0] < -75.0)  # past (0, 0)'s far edge
+    return vw, t0
+
+
+def test_a_strip_that_rings_is_stepped_fine_before_the_world_fails(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The 6-state row carries the disk along −x as along +x (22.8 s over three tiles):
+    a strip going taut between two saturated plates rings, and the world steps it in
+    substeps (``rung``) instead of failing and restarting at rest with the disk back on
+    its first tile (which it does with the substeps switched off)."""
+    vw, t0 = _row_along_minus_x(monkeypatch, service.STRETCH_FINE)
     p = vw.latest("disk")
     assert p.pos[0] < -75.0 and p.t - t0 < 28.0
     assert vw.world.unstable == 0 and vw.world.rung >= 1
     status = vw.world.status()
     assert status.rung == vw.world.rung and status.unstable == 0  # what `dms/world/status` says
+    off, _ = _row_along_minus_x(monkeypatch, math.inf)  # no substeps for a ringing strip
+    assert off.world.rung == 0 and off.world.unstable >= 1
+    assert off.latest("disk").pos[0] > 0.0  # back at rest, the disk nowhere near (0, 0)

@@ -9,7 +9,8 @@ built or not. :mod:`tilenode.core.kinematics` takes these when the module import
 Units as there: angles in rad, lengths in mm.
 """
 
-from libc.math cimport acos, asin, atan2, cos, isfinite, isinf, sin, sqrt
+cimport cython
+from libc.math cimport acos, asin, atan2, cos, fabs, isfinite, isinf, sin, sqrt
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY
 
@@ -41,11 +42,9 @@ cdef inline double _dist(double ax, double ay, double az, double bx, double by, 
     return sqrt(dx * dx + dy * dy + dz * dz)
 
 
-def corners(pose, double edge=150.0, double height=0.0, offset=(0.0, 0.0)):
-    """kinematics.corners: the four plate corners (mm, base frame) of ``pose``."""
-    cdef double delta, phi, r, ox, oy
-    delta, phi, r = pose
-    ox, oy = offset
+cdef int _corners(double delta, double phi, double r, double edge, double height,
+                  double ox, double oy, double* out) except -1:
+    """corners() into out[12] (x, y, z of each corner in CORNER_SIGNS order)."""
     if isinf(delta) or isinf(phi):
         raise ValueError("math domain error")  # as math.cos and math.sin
     cdef double cd = cos(delta), sd = sin(delta), c = cos(phi), s = sin(phi)
@@ -58,10 +57,21 @@ def corners(pose, double edge=150.0, double height=0.0, offset=(0.0, 0.0)):
     cdef double cx = q * cd, cy = q * sd, cz = r * ch + height * c
     cdef double mx = cx - ax, px = cx + ax, my = cy - ay, py = cy + ay
     cdef double mz = cz - az, pz = cz + az
-    return [(mx - ay + ox, my - by + oy, mz - bz),
-            (px - ay + ox, py - by + oy, pz - bz),
-            (mx + ay + ox, my + by + oy, mz + bz),
-            (px + ay + ox, py + by + oy, pz + bz)]
+    out[0], out[1], out[2] = mx - ay + ox, my - by + oy, mz - bz
+    out[3], out[4], out[5] = px - ay + ox, py - by + oy, pz - bz
+    out[6], out[7], out[8] = mx + ay + ox, my + by + oy, mz + bz
+    out[9], out[10], out[11] = px + ay + ox, py + by + oy, pz + bz
+    return 0
+
+
+def corners(pose, double edge=150.0, double height=0.0, offset=(0.0, 0.0)):
+    """kinematics.corners: the four plate corners (mm, base frame) of ``pose``."""
+    cdef double delta, phi, r, ox, oy
+    cdef double c[12]
+    delta, phi, r = pose
+    ox, oy = offset
+    _corners(delta, phi, r, edge, height, ox, oy, c)
+    return [(c[0], c[1], c[2]), (c[3], c[4], c[5]), (c[6], c[7], c[8]), (c[9], c[10], c[11])]
 
 
 cdef int _unpack4(list pts, double[12] out) except -1:
@@ -102,22 +112,32 @@ def alpha_corners(list ca, list cb):
     return _alpha_corners(a, b)
 
 
-def alpha_facing(list ca, list cb, plan):
-    """kinematics.alpha_facing: α (mm) by the facing edges when they provably win."""
-    cdef double a[12]
-    cdef double b[12]
-    _unpack4(ca, a)
-    _unpack4(cb, b)
+cdef struct Plan:
+    bint facing  # False: no facing plan (the link is not along a grid axis)
+    int axis, a0, a1, an0, an1
+    double sign
+    bint straight_first
+
+
+cdef int _plan(object plan, Plan* out) except -1:
     if plan is None:
+        out.facing = False
+        return 0
+    out.facing = True
+    out.axis, out.sign, (out.a0, out.a1), (out.an0, out.an1), out.straight_first = plan
+    return 0
+
+
+cdef double _facing(double* a, double* b, Plan* p):
+    if not p.facing:
         return _alpha_corners(a, b)
-    cdef int axis, a0, a1, an0, an1
-    cdef double sign
-    cdef bint straight_first
-    axis, sign, (a0, a1), (an0, an1), straight_first = plan
-    cdef double* pa0 = &a[3 * a0]
-    cdef double* pa1 = &a[3 * a1]
-    cdef double* qb0 = &b[3 * an0]
-    cdef double* qb1 = &b[3 * an1]
+    cdef int axis = p.axis
+    cdef double sign = p.sign
+    # b's facing corners are a's back ones, b's back corners a's facing ones
+    cdef double* pa0 = &a[3 * p.a0]
+    cdef double* pa1 = &a[3 * p.a1]
+    cdef double* qb0 = &b[3 * p.an0]
+    cdef double* qb1 = &b[3 * p.an1]
     cdef double d00 = _dist(pa0[0], pa0[1], pa0[2], qb0[0], qb0[1], qb0[2])
     cdef double d11 = _dist(pa1[0], pa1[1], pa1[2], qb1[0], qb1[1], qb1[2])
     cdef double d01 = _dist(pa0[0], pa0[1], pa0[2], qb1[0], qb1[1], qb1[2])
@@ -126,11 +146,11 @@ def alpha_facing(list ca, list cb, plan):
     cdef double x, y, front_a, back_a, front_b, back_b, near_a, near_b, lo_any, lo_back
     x, y = sign * pa0[axis], sign * pa1[axis]
     front_a = x if x > y else y
-    x, y = sign * a[3 * an0 + axis], sign * a[3 * an1 + axis]
+    x, y = sign * a[3 * p.an0 + axis], sign * a[3 * p.an1 + axis]
     back_a = x if x > y else y
     x, y = sign * qb0[axis], sign * qb1[axis]
     front_b = x if x < y else y
-    x, y = sign * b[3 * a0 + axis], sign * b[3 * a1 + axis]
+    x, y = sign * b[3 * p.a0 + axis], sign * b[3 * p.a1 + axis]
     back_b = x if x < y else y
     near_a = front_a if front_a > back_a else back_a
     near_b = front_b if front_b < back_b else back_b
@@ -138,10 +158,21 @@ def alpha_facing(list ca, list cb, plan):
     x, y = back_b - near_a, near_b - back_a
     lo_back = x if x < y else y
     if (s1 if s1 < s2 else s2) < lo_back + lo_any:
-        if s1 < s2 or (s1 == s2 and straight_first):
+        if s1 < s2 or (s1 == s2 and p.straight_first):
             return d00 if d00 >= d11 else d11
         return d01 if d01 >= d10 else d10
     return _alpha_corners(a, b)
+
+
+def alpha_facing(list ca, list cb, plan):
+    """kinematics.alpha_facing: α (mm) by the facing edges when they provably win."""
+    cdef double a[12]
+    cdef double b[12]
+    cdef Plan p
+    _unpack4(ca, a)
+    _unpack4(cb, b)
+    _plan(plan, &p)
+    return _facing(a, b, &p)
 
 
 def forward(theta, geometry=DEFAULT_GEOMETRY):
@@ -215,3 +246,140 @@ def inverse(pose, geometry=DEFAULT_GEOMETRY):
         return None, False
     cdef double lo = geometry.theta_min - LIMIT_TOL, hi = geometry.theta_max + LIMIT_TOL
     return (t0, t1, t2), lo <= t0 <= hi and lo <= t1 <= hi and lo <= t2 <= hi
+
+
+# ----- the guard's link scan ------------------------------------------------------------
+
+cdef enum:
+    MAX_LINKS = 8  # links a tile checks, at most
+    MAX_OTHERS = 3  # poses of a neighbour besides its next one: commanded, measured, ahead
+
+
+@cython.auto_pickle(False)
+cdef class LinkScan:
+    """tilenode.node.linkscan.PyLinkScan, compiled: the same arguments, methods and bits."""
+
+    cdef public list dirs
+    cdef public list lims
+    cdef dict _index  # direction → slot of its static data
+    cdef int _n_static
+    cdef Plan _plans[MAX_LINKS]
+    cdef double _ox[MAX_LINKS]
+    cdef double _oy[MAX_LINKS]
+    cdef double _lim[MAX_LINKS]
+    cdef double _edge, _height, _lever, _ticks
+    cdef object _extrapolate
+    # this tick, per link k: its static slot, the corners of the neighbour's next pose,
+    # the other poses, whether their corners are known yet and the corners, the spread
+    cdef int _n
+    cdef int _slot[MAX_LINKS]
+    cdef double _cnext[MAX_LINKS][12]
+    cdef int _n_others[MAX_LINKS]
+    cdef double _other[MAX_LINKS][MAX_OTHERS][3]
+    cdef bint _known[MAX_LINKS][MAX_OTHERS]
+    cdef double _cother[MAX_LINKS][MAX_OTHERS][12]
+    cdef double _spread[MAX_LINKS]
+
+    def __init__(self, static, double edge, double height, double lever, extrapolate,
+                 double extrapolate_ticks):
+        cdef int k = 0
+        if len(static) > MAX_LINKS:
+            raise ValueError(f"{len(static)} links, at most {MAX_LINKS}")
+        self._index = {}
+        for d, (plan, offset, lim) in static.items():
+            _plan(plan, &self._plans[k])
+            self._ox[k], self._oy[k] = offset
+            self._lim[k] = lim
+            self._index[d] = k
+            k += 1
+        self._n_static = k
+        self._edge, self._height, self._lever = edge, height, lever
+        self._extrapolate, self._ticks = extrapolate, extrapolate_ticks
+        self.dirs, self.lims, self._n = [], [], 0
+
+    def begin(self, neighbours, t, double dt):
+        """PyLinkScan.begin."""
+        cdef int k = 0, j, m, slot
+        cdef double e = self._edge, hgt = self._height, lever = self._lever
+        cdef double nd, nf, nr, fa, fa2, fa_2, tilt2, gap, spread, ahead, tt, nbt, x
+        cdef bint late = dt > 0.0, fresh
+        cdef list dirs = [], lims = []
+        cdef dict index = self._index
+        for d, nb in neighbours.items():
+            st = index.get(d)
+            if st is None:
+                continue
+            slot = st
+            nxt, cmd, meas = nb.next_pose, nb.cmd, nb.pose
+            nd, nf, nr = nxt
+            _corners(nd, nf, nr, e, hgt, self._ox[slot], self._oy[slot], self._cnext[k])
+            fresh = meas != nxt and meas != cmd
+            m = 0
+            if cmd is not None and cmd != nxt:
+                self._other[k][0][0], self._other[k][0][1], self._other[k][0][2] = cmd
+                m = 1
+                if fresh:
+                    self._other[k][1][0], self._other[k][1][1], self._other[k][1][2] = meas
+                    m = 2
+            elif fresh:
+                self._other[k][0][0], self._other[k][0][1], self._other[k][0][2] = meas
+                m = 1
+            if late and nb.t is not None and t is not None and cmd is not None:
+                tt, nbt = t, nb.t
+                if tt - nbt > 0.5 * dt and nb.mode == "active":
+                    x = (tt - nbt) / dt
+                    ahead = self._ticks if self._ticks < x else x
+                    p = self._extrapolate(cmd, nxt, ahead + 1.0)
+                    self._other[k][m][0], self._other[k][m][1], self._other[k][m][2] = p
+                    m += 1
+            spread = 0.0
+            if m:
+                fa = nf
+                fa2, fa_2 = fa * fa, 2.0 * fa
+                for j in range(m):
+                    x = nd - self._other[k][j][0]
+                    if isinf(x):
+                        raise ValueError("math domain error")  # as math.cos
+                    fb = self._other[k][j][1]
+                    tilt2 = fa2 + fb * fb - fa_2 * fb * cos(x)
+                    gap = fabs(nr - self._other[k][j][2]) + lever * sqrt(
+                        tilt2 if tilt2 > 0.0 else 0.0)
+                    if gap > spread or gap != gap:  # a NaN gap sticks: never a false bound
+                        spread = gap
+                    self._known[k][j] = False
+            self._n_others[k] = m
+            self._spread[k] = spread
+            self._slot[k] = slot
+            dirs.append(d)
+            lims.append(self._lim[slot])
+            k += 1
+        self._n, self.dirs, self.lims = k, dirs, lims
+
+    def scan(self, pose, bint exact, double zone):
+        """PyLinkScan.scan: (worst α per link (mm), headroom (mm))."""
+        cdef double mine[12]
+        cdef double pd, pf, pr, a, b, lim, room = float("inf")
+        cdef int k, j, slot
+        cdef list out = []
+        pd, pf, pr = pose
+        _corners(pd, pf, pr, self._edge, self._height, 0.0, 0.0, mine)
+        for k in range(self._n):
+            slot = self._slot[k]
+            lim = self._lim[slot]
+            a = _facing(mine, self._cnext[k], &self._plans[slot])
+            if self._n_others[k] == 0 or (not exact and lim - a - self._spread[k] >= zone):
+                a += self._spread[k]
+            else:
+                for j in range(self._n_others[k]):
+                    if not self._known[k][j]:
+                        _corners(self._other[k][j][0], self._other[k][j][1],
+                                 self._other[k][j][2], self._edge, self._height,
+                                 self._ox[slot], self._oy[slot], self._cother[k][j])
+                        self._known[k][j] = True
+                    b = _facing(mine, self._cother[k][j], &self._plans[slot])
+                    if b > a:
+                        a = b
+            out.append(a)
+            if lim - a < room:
+                room = lim - a
+        return out, room

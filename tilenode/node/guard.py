@@ -35,7 +35,8 @@ from dataclasses import dataclass, field
 
 from tilenode.core.arrayspec import LinkSpec
 from tilenode.core.geometry import TileGeometry
-from tilenode.core.kinematics import Pose, Vec, alpha_facing, corners, facing_plan
+from tilenode.core.kinematics import Pose, alpha_facing, corners, facing_plan
+from tilenode.node.linkscan import LinkScan
 from tilenode.node.neighbours import Neighbour
 
 Legs = tuple[float, float, float]
@@ -96,74 +97,22 @@ class AlphaGuard:
         self._plans = {d: facing_plan(ln.offset) for d, ln in links.items()}
         # per direction: what begin needs of its link, in one lookup
         self._static = {d: (self._plans[d], ln.offset, self._limit[d]) for d, ln in links.items()}
-        self._edge_mm, self._height_mm = geometry.plate_edge, geometry.plate_height
-        self._dirs: list[str] = []
-        # per link: plan, corners of the next pose, the other poses and their corners (filled
-        # when needed), how far those are from the next pose (mm), the base offset, the limit
-        self._theirs: list[tuple] = []
-        self._lims: list[float] = []
-        self._cache: dict[str, tuple[Pose, list[Vec]]] = {}  # each neighbour's last next
         # mm a plate corner moves per rad of tilt vector, at most: the centre (r/2 ≤ a) and
         # the corner's lever (half-diagonal, plate height)
-        self._lever = geometry.half_leg + geometry.plate_edge / math.sqrt(2.0) + abs(
+        lever = geometry.half_leg + geometry.plate_edge / math.sqrt(2.0) + abs(
             geometry.plate_height)
+        self._links = LinkScan(self._static, geometry.plate_edge, geometry.plate_height,
+                               lever, _extrapolate, EXTRAPOLATE_TICKS)
+        self._dirs: list[str] = []
+        self._lims: list[float] = []
 
     # ----- per tick -----------------------------------------------------
     def begin(self, neighbours: Mapping[str, Neighbour], t: float | None = None,
               dt: float = 0.0) -> None:
-        """Take this tick's neighbour poses at array time ``t`` (s).
-
-        Checked per neighbour: its shared next pose, the pose it commands (the two ends of
-        the step it may take this tick; a tile that just stopped commanding still shares
-        its last command while its legs settle, between it and its measured pose) and its
-        measured pose; and, when an active neighbour's last message is older than this
-        tick (lost or late), where it would be had it gone on stepping as it did (at most
-        EXTRAPOLATE_TICKS ahead). Corners
-        are reused when a neighbour took the step it planned."""
-        e, hgt = self._edge_mm, self._height_mm
-        last, seen = self._cache, {}
-        dirs, theirs, lims = [], [], []
-        static, lever = self._static, self._lever
-        late = dt > 0.0
-        for d, nb in neighbours.items():
-            st = static.get(d)
-            if st is None:
-                continue
-            plan, offset, lim = st
-            nxt, cmd, meas = nb.next_pose, nb.cmd, nb.pose
-            c_next = corners(nxt, e, hgt, offset)
-            seen[d] = (nxt, c_next)
-            fresh = meas != nxt and meas != cmd
-            if cmd is not None and cmd != nxt:
-                prev = last.get(d)
-                c_cmd = prev[1] if prev is not None and prev[0] == cmd else None
-                others, known = ([cmd, meas], [c_cmd, None]) if fresh else ([cmd], [c_cmd])
-            elif fresh:
-                others, known = [meas], [None]
-            else:
-                others, known = [], []
-            if late and nb.t is not None and t is not None and t - nb.t > 0.5 * dt and \
-                    cmd is not None and nb.mode == "active":
-                ahead = min((t - nb.t) / dt, EXTRAPOLATE_TICKS)
-                others.append(_extrapolate(cmd, nxt, ahead + 1.0))
-                known.append(None)
-            spread = 0.0
-            if others:
-                # how far any plate corner moves between nxt and p, at most (mm): the change
-                # of r plus lever mm per rad of tilt vector (φ cos δ, φ sin δ); nxt's share
-                # of the arithmetic is done once for all of p
-                fa = nxt[1]
-                fa2, fa_2, da, ra = fa * fa, 2.0 * fa, nxt[0], nxt[2]
-                for p in others:
-                    fb = p[1]
-                    tilt2 = fa2 + fb * fb - fa_2 * fb * math.cos(da - p[0])
-                    gap = abs(ra - p[2]) + lever * math.sqrt(tilt2 if tilt2 > 0.0 else 0.0)
-                    if gap > spread or gap != gap:  # a NaN gap sticks: never a false bound
-                        spread = gap
-            dirs.append(d)
-            theirs.append((plan, c_next, others, known, spread, offset, lim))
-            lims.append(lim)
-        self._cache, self._dirs, self._theirs, self._lims = seen, dirs, theirs, lims
+        """Take this tick's neighbour poses at array time ``t`` (s); see
+        :meth:`LinkScan.begin <tilenode.node.linkscan.PyLinkScan.begin>`."""
+        self._links.begin(neighbours, t, dt)
+        self._dirs, self._lims = self._links.dirs, self._links.lims
 
     @property
     def active(self) -> bool:
@@ -180,26 +129,7 @@ class AlphaGuard:
 
     def _scan(self, pose: Pose, exact: bool) -> tuple[list[float], float]:
         """:meth:`worst` and its :meth:`headroom` (mm), in one pass over the links."""
-        e, hgt = self._edge_mm, self._height_mm
-        mine = corners(pose, e, hgt)
-        zone = self.zone
-        out = []
-        room = math.inf
-        for plan, c_next, others, known, spread, offset, lim in self._theirs:
-            a = alpha_facing(mine, c_next, plan)
-            if not others or (not exact and lim - a - spread >= zone):
-                a += spread
-            else:
-                for i, c in enumerate(known):
-                    if c is None:
-                        c = known[i] = corners(others[i], e, hgt, offset)
-                    b = alpha_facing(mine, c, plan)
-                    if b > a:
-                        a = b
-            out.append(a)
-            if lim - a < room:
-                room = lim - a
-        return out, room
+        return self._links.scan(pose, exact, self.zone)
 
     def headroom(self, worst: list[float]) -> float:
         """min over links of L + tolerance − α (mm); +inf without neighbours."""
