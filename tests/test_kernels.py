@@ -141,3 +141,67 @@ def test_the_link_scan_is_the_same_bits(table, poses, dt, zone) -> None:
 def test_the_guard_uses_the_compiled_link_scan() -> None:
     from tilenode.node import linkscan
     assert linkscan.LinkScan is _kernels.LinkScan
+
+
+# ----- the legs' nominal step ----------------------------------------------------------
+
+leg = st.floats(-0.3, 1.6, allow_nan=False)
+legs3 = st.tuples(leg, leg, leg)
+speed3 = st.tuples(*[st.floats(-3.0, 3.0, allow_nan=False)] * 3)
+
+
+@settings(max_examples=500, deadline=None)
+@given(legs3, speed3, legs3, st.one_of(st.none(), legs3), st.one_of(st.none(), speed3),
+       st.sampled_from([0.01, 0.02]), st.sampled_from([1.0, 2.5]),
+       st.sampled_from([5.0, 20.0]), st.floats(0.0, 1.0))
+def test_follow_is_the_same_bits(theta, speed, target, prev, tspeed, dt, v_max, a_max,
+                                 near) -> None:
+    from tilenode.node import tracking
+    assert tracking.follow is _kernels.follow
+    # a target near the command as often as far: the landing branch and the catch-up
+    target = tuple(t * near + th * (1.0 - near) for t, th in zip(target, theta, strict=True))
+    args = (theta, speed, target, prev, tspeed, dt, v_max, a_max)
+    got, want = _kernels.follow(*args), tracking.PYTHON["follow"](*args)
+    assert same(got, want)
+    if want[1]:
+        assert got[0] is target  # the target itself, as the Python returns it
+
+
+# ----- the simulated motors' free PD run ---------------------------------------------
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(legs3, st.sampled_from([0.002, 0.01, 0.0137, 0.02, 0.05])),
+                min_size=1, max_size=25),
+       st.sampled_from([(None, None), (2.5, 20.0), (0.8, 4.0)]))
+def test_the_motors_free_run_is_the_same_bits(steps, bounds) -> None:
+    from tilenode.hardware import motor
+    from tilenode.hardware.motor import MotorConfig, MotorModel
+    assert motor._kernels is not None  # the compiled run is what the motors take
+    speed, accel = bounds
+    cfg = MotorConfig() if speed is None else MotorConfig(max_speed=speed, max_accel=accel)
+    fast, ref = MotorModel([0.3, 0.3, 0.3], cfg), MotorModel([0.3, 0.3, 0.3], cfg)
+    for target, dt in steps:
+        for m, kernels in ((fast, motor._kernels), (ref, None)):
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setattr(motor, "_kernels", kernels)
+                m.set_target_legs(list(target))
+                m.step(dt)
+        assert fast.legs() == ref.legs()
+        assert (fast.linear_jumps, fast.loop_substeps) == (ref.linear_jumps,
+                                                            ref.loop_substeps)
+
+
+def test_the_motors_follow_a_pattern_to_the_same_bits_with_jumps() -> None:
+    from tilenode.hardware import motor
+    from tilenode.hardware.motor import MotorModel
+    fast, ref = MotorModel([0.4, 0.4, 0.4]), MotorModel([0.4, 0.4, 0.4])
+    for i in range(500):  # 10 s of a 0.5 Hz swing at 50 Hz
+        target = [0.6 + 0.2 * math.sin(math.pi * i / 50 + phase) for phase in (0, 2, 4)]
+        for m, kernels in ((fast, motor._kernels), (ref, None)):
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setattr(motor, "_kernels", kernels)
+                m.set_target_legs(target)
+                m.step(0.02)
+        assert fast.legs() == ref.legs()
+    assert fast.linear_jumps == ref.linear_jumps > 300  # the closed-form jumps, mostly
+    assert fast.loop_substeps == ref.loop_substeps

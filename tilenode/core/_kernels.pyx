@@ -10,7 +10,7 @@ Units as there: angles in rad, lengths in mm.
 """
 
 cimport cython
-from libc.math cimport acos, asin, atan2, cos, fabs, isfinite, isinf, sin, sqrt
+from libc.math cimport acos, asin, atan2, copysign, cos, fabs, isfinite, isinf, sin, sqrt
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY
 
@@ -383,3 +383,83 @@ cdef class LinkScan:
             if lim - a < room:
                 room = lim - a
         return out, room
+
+
+# ----- the legs' nominal step (tilenode.node.tracking) -----------------------------------
+
+cdef double CATCH_UP = 0.5  # tracking.CATCH_UP
+
+
+cdef inline double _clip(double x, double lo, double hi):
+    return lo if x < lo else hi if x > hi else x
+
+
+cdef inline bint _lands(double d, double dtarget, double v, double w_prev, double dt,
+                        double step, double dv, double dc) except -1:
+    if not -step <= d <= step:
+        return False
+    cdef double vd = d / dt, w = dtarget / dt
+    cdef double acc = vd - v
+    return -dv <= acc <= dv and -dc <= acc - w + w_prev <= dc and -dc <= vd - w <= dc
+
+
+cdef inline double _stop_speed(double e, double a, double dt) except? -1.0:
+    cdef double q = a * dt
+    cdef double x = 0.25 + 2.0 * e / (q * dt)
+    if x < 0.0:
+        raise ValueError("math domain error")  # as math.sqrt
+    return q * (sqrt(x) - 0.5)
+
+
+def follow(theta, speed, target, target_prev, target_speed, double dt, double v_max,
+           double a_max):
+    """tracking.follow: the next command towards ``target``; True when it is ``target``."""
+    cdef double dv = a_max * dt, step = v_max * dt, dc = CATCH_UP * a_max * dt
+    cdef double th[3]
+    cdef double sp[3]
+    cdef double tg[3]
+    cdef double tp[3]
+    cdef double ws[3]
+    cdef double change[3]
+    cdef int i
+    th[0], th[1], th[2] = theta[0], theta[1], theta[2]
+    sp[0], sp[1], sp[2] = speed[0], speed[1], speed[2]
+    tg[0], tg[1], tg[2] = target[0], target[1], target[2]
+    if target_prev is not None:
+        tp[0], tp[1], tp[2] = target_prev[0], target_prev[1], target_prev[2]
+    else:
+        tp[0], tp[1], tp[2] = th[0], th[1], th[2]
+    if target_speed is not None:
+        ws[0], ws[1], ws[2] = target_speed[0], target_speed[1], target_speed[2]
+    else:
+        ws[0] = ws[1] = ws[2] = 0.0
+    if _lands(tg[0] - th[0], tg[0] - tp[0], sp[0], ws[0], dt, step, dv, dc) and \
+            _lands(tg[1] - th[1], tg[1] - tp[1], sp[1], ws[1], dt, step, dv, dc) and \
+            _lands(tg[2] - th[2], tg[2] - tp[2], sp[2], ws[2], dt, step, dv, dc):
+        return target, True
+    cdef double q = CATCH_UP * a_max * dt
+    cdef double w, e, u, s, rel, lo, hi, k, c
+    cdef bint landing
+    for i in range(3):
+        w, e = (tg[i] - tp[i]) / dt, tp[i] - th[i]
+        u = fabs(e) / dt
+        s = _stop_speed(fabs(e), CATCH_UP * a_max, dt)
+        if s < u:  # min(), NaN as Python's: the first unless the second is smaller
+            u = s
+        u = copysign(u, e)
+        rel = sp[i] - ws[i]
+        landing = rel * e > 0.0
+        lo = rel - (2.0 * q if landing and rel > 0.0 else q)
+        hi = rel + (2.0 * q if landing and rel < 0.0 else q)
+        u = _clip(u, lo, hi)
+        change[i] = w + u - sp[i]
+    k = 1.0
+    for i in range(3):
+        c = change[i]
+        if fabs(c) > dv:
+            s = dv / fabs(c)
+            if s < k:
+                k = s
+    return (th[0] + _clip(sp[0] + k * change[0], -v_max, v_max) * dt,
+            th[1] + _clip(sp[1] + k * change[1], -v_max, v_max) * dt,
+            th[2] + _clip(sp[2] + k * change[2], -v_max, v_max) * dt), False

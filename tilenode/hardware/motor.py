@@ -20,14 +20,21 @@ beyond the acceleration clamp.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from tilenode.core import kinematics
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.hardware.motor_linear import ABS_SLACK, REL_SLACK, linear_pd
 from tilenode.hardware.motor_substep import pd_substeps, substeps_of
+
+_kernels = None  # the compiled free PD run (tilenode/hardware/_motor_kernels.pyx), if built
+if kinematics.COMPILED:  # the kernels were built and TILENODE_PURE is not set
+    with contextlib.suppress(ImportError):
+        from tilenode.hardware import _motor_kernels as _kernels  # type: ignore[attr-defined, no-redef]
 
 Array = NDArray[np.float64]
 
@@ -318,6 +325,13 @@ class MotorModel:
         vmax, amax, lo, hi = cfg.max_speed, cfg.max_accel, g.theta_min, g.theta_max
         pkp, vkp, sub, recheck = cfg.pos_kp, cfg.vel_kp, cfg.substep, self.RECHECK
         lim = (pkp, vkp, vmax, amax, lo, hi)
+        if _kernels is not None:
+            self._th, self._sp, jumps, loops = _kernels.step_linear(
+                self._th, self._sp, self._tg, n, part, sub, lim, lin, recheck, REL_SLACK,
+                ABS_SLACK)
+            self.linear_jumps += jumps
+            self.loop_substeps += loops
+            return
         w00, w01, w10, w11 = lin.w
         r2c, s_th, facets, powers = lin.r2_const, lin.s_theta, lin.facets, lin.powers
         th_out, sp_out = [], []

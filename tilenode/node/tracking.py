@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 
+from tilenode.core import kinematics
 from tilenode.core.ramps import smoothstep
 
 Legs = tuple[float, float, float]
@@ -174,3 +175,12 @@ def ramp(elapsed: float, duration: float, start: Legs, target: Legs) -> Legs:
     s = smoothstep(w)
     return (start[0] + s * (target[0] - start[0]), start[1] + s * (target[1] - start[1]),
             start[2] + s * (target[2] - start[2]))
+
+
+#: The Python definitions of the functions ``tilenode/core/_kernels.pyx`` compiles (the
+#: tests hold the two to the same bits)
+PYTHON = {"follow": follow}
+if kinematics.COMPILED:  # the compiled kernels were built (and TILENODE_PURE is not set)
+    from tilenode.core import _kernels  # type: ignore[attr-defined]
+
+    follow = _kernels.follow

@@ -1,0 +1,95 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, initializedcheck=False
+"""Compiled twin of the simulated motors' free PD run
+(:meth:`tilenode.hardware.motor.MotorModel._step_linear` and
+:func:`tilenode.hardware.motor_substep.pd_substeps`).
+
+The same arithmetic in the same order on C doubles (``pow`` as Python's ``**``), so the
+legs move to the same bits with or without it (``tests/test_kernels.py``). Angles in rad,
+speeds in rad/s, times in s.
+"""
+
+from libc.math cimport pow
+
+
+cdef inline void _substeps(double* th, double* sp, double tg, long n, double h,
+                           double pkp, double vkp, double vmax, double amax, double lo,
+                           double hi) noexcept:
+    """pd_substeps(th, sp, tg, n, h, False, lim), in place."""
+    cdef long i
+    cdef double v_set, acc, t = th[0], s = sp[0]
+    for i in range(n):
+        v_set = pkp * (tg - t)
+        v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
+        acc = vkp * (v_set - s)
+        acc = amax if acc > amax else -amax if acc < -amax else acc
+        s += acc * h
+        s = vmax if s > vmax else -vmax if s < -vmax else s
+        t += s * h
+        if t < lo:
+            t, s = lo, 0.0
+        elif t > hi:
+            t, s = hi, 0.0
+    th[0], sp[0] = t, s
+
+
+def step_linear(list ths, list sps, list tgs, long n, double part, double sub, tuple lim,
+                lin, long recheck, double rel_slack, double abs_slack):
+    """MotorModel._step_linear over the legs ``ths``/``sps``/``tgs`` (``n`` substeps of
+    ``sub`` s and a ``part`` s one; ``lim`` as pd_substeps's, ``lin`` the LinearPD): the
+    new angles and speeds, how many legs jumped and how many plain substeps ran."""
+    cdef double pkp, vkp, vmax, amax, lo, hi
+    pkp, vkp, vmax, amax, lo, hi = lim
+    cdef double w00, w01, w10, w11
+    w00, w01, w10, w11 = lin.w
+    cdef double r2c = lin.r2_const, s_th = lin.s_theta
+    cdef bint facets = bool(lin.facets)
+    cdef dict powers = lin.powers
+    cdef list th_out = [], sp_out = []
+    cdef long jumps = 0, loops = 0, k, todo, i
+    cdef double th, sp, tg, room, r2th = -1.0, r2 = 0.0, u, z0, z1, z2
+    cdef double p00, p01, p10, p11, v_set, acc
+    if len(ths) != len(sps) or len(ths) != len(tgs):
+        raise ValueError("legs, speeds and targets differ in number")
+    for i in range(len(ths)):
+        th, sp, tg = ths[i], sps[i], tgs[i]
+        if sp == 0.0 and th == tg:  # at rest on its target: every term below is zero
+            th_out.append(th)
+            sp_out.append(sp)
+            continue
+        if n:  # the bound on a clamp-free run (a lone partial substep needs none)
+            room = (tg - lo if tg - lo < hi - tg else hi - tg) * (1.0 - rel_slack) - \
+                abs_slack
+            r2th = pow(room / s_th, 2.0) if room > 0.0 else -1.0
+            r2 = r2c if r2c < r2th else r2th
+        k = 0
+        while k < n:
+            u = th - tg
+            z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
+            z2 = z0 * z0 + z1 * z1
+            if z2 <= r2 or (facets and z2 <= r2th and lin.admits_at(u, sp, z2)):
+                p = powers.get(n - k) or lin.power(n - k)
+                p00, p01, p10, p11 = p
+                th, sp = tg + (p00 * u + p01 * sp), p10 * u + p11 * sp
+                jumps += 1
+                break
+            todo = recheck if recheck < n - k else n - k
+            k += todo
+            loops += todo
+            _substeps(&th, &sp, tg, todo, sub, pkp, vkp, vmax, amax, lo, hi)
+        if part:
+            loops += 1
+            v_set = pkp * (tg - th)
+            v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
+            acc = vkp * (v_set - sp)
+            acc = amax if acc > amax else -amax if acc < -amax else acc
+            sp += acc * part
+            sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
+            th += sp * part
+            if th < lo:
+                th, sp = lo, 0.0
+            elif th > hi:
+                th, sp = hi, 0.0
+        th_out.append(th)
+        sp_out.append(sp)
+    return th_out, sp_out, jumps, loops
+
