@@ -205,3 +205,46 @@ def test_the_motors_follow_a_pattern_to_the_same_bits_with_jumps() -> None:
         assert fast.legs() == ref.legs()
     assert fast.linear_jumps == ref.linear_jumps > 300  # the closed-form jumps, mostly
     assert fast.loop_substeps == ref.loop_substeps
+
+
+# ----- a whole array -----------------------------------------------------------------
+
+_ARRAY_RUN = """
+import hashlib, struct
+from sim.virtual import VirtualBus
+from tilenode.core import kinematics
+from tilenode.core.arrayspec import ArraySpec, grid_tiles
+from tilenode.analysis import planner
+from coordinator.book import PatternBook
+from tilenode.core.patterns import PAPER_PHI_CAP, merge
+
+spec = ArraySpec(tiles=grid_tiles(2, 3))
+base = merge(None, {"preset": "B"}, planned_phi=0.0)
+limit = planner.plan(base, PatternBook(spec).links(0.0), "phi_max", 0.0, PAPER_PHI_CAP)
+bus = VirtualBus(spec, initial={"preset": "B", "phi_max": limit.value}, delay=0.003)
+h = hashlib.sha256()
+def each(b):
+    for tid in sorted(b.backends):
+        m = b.backends[tid].model
+        h.update(struct.pack("9d", *m.theta, *m.speed, *m.target))
+bus.run(40)
+bus.arm()
+bus.run(300, each)
+bus.kill_tile(2)  # its neighbours go on with where it was going (extrapolated), then hold
+bus.run(100, each)
+print(kinematics.COMPILED, h.hexdigest(), sorted(set(bus.modes().values())))
+"""
+
+
+@pytest.mark.timeout(120)
+def test_an_array_at_the_material_limit_moves_the_same_with_and_without_the_kernels() -> None:
+    outs = []
+    for pure in ("0", "1"):
+        env = {**os.environ, "TILENODE_PURE": pure}
+        r = subprocess.run([sys.executable, "-c", _ARRAY_RUN], env=env, capture_output=True,
+                           text=True, timeout=100, check=True)
+        outs.append(r.stdout.split(maxsplit=1))
+    (c_on, run_on), (c_off, run_off) = outs
+    assert (c_on, c_off) == ("True", "False")
+    assert run_on == run_off
+    assert "hold" in run_on  # the killed tile's neighbours held: the late path ran too
