@@ -145,6 +145,24 @@ def _alpha_at(
     return a, ok
 
 
+def _alpha_at_common(
+    pattern: Pattern, links: Sequence[Link], t: Array, geometry: TileGeometry
+) -> tuple[Array, NDArray[np.bool_]]:
+    """:func:`_alpha_at` at the same times t (samples,) on every link: each tile's poses
+    and their reachability computed once per phase index, not once per link end (a grid's
+    links share a few phase indices: 39 links of 10 × 20 tiles along Δ, 21 indices)."""
+    ks = np.array([(ln.k_a, ln.k_b) for ln in links], float)
+    uniq, inv = np.unique(ks, return_inverse=True)
+    inv = inv.reshape(ks.shape)
+    poses = pattern.poses(t, uniq[:, None])  # (..., indices, samples, 3)
+    ok_k = kin.reachable(poses, geometry)
+    off = np.array([ln.offset for ln in links], float)[:, None, :]
+    ia, ib = inv[:, 0], inv[:, 1]
+    a = kin.alpha(poses[..., ia, :, :], poses[..., ib, :, :], off, geometry.plate_edge,
+                  geometry.plate_height)
+    return a, ok_k[..., ia, :] & ok_k[..., ib, :]
+
+
 def link_lmin(
     pattern: Pattern,
     links: Sequence[Link],
@@ -214,8 +232,7 @@ def _lmin_pass(
 ) -> tuple[Array, Array, NDArray[np.bool_]]:
     """One coarse sampling of n points per period plus local refinement of the maximum."""
     t = np.linspace(0.0, period, n, endpoint=False)
-    tt = np.broadcast_to(t, (*shape, len(links), n))
-    a, ok = _alpha_at(bp, links, tt, geometry)
+    a, ok = _alpha_at_common(bp, links, t, geometry)
     reach = np.all(ok, axis=-1)
     idx = np.argmax(a, axis=-1)
     best = np.take_along_axis(a, idx[..., None], -1)[..., 0]
