@@ -25,7 +25,7 @@ from tilenode.wire.keys import DIRECTIONS
 class Costs:
     """Measured costs (this 2-core VM; docs/scale.md)."""
 
-    tile_us: float = 200.0  # CPU per tile-tick in a group of 50, its Zenoh threads included
+    tile_us: float = 140.0  # CPU per tile-tick in a group of 50, its Zenoh threads included
     route_us: float = 33.0  # router CPU per message routed (in and out once), netns hosts
     query_us: float = 400.0  # coordinator CPU per clock-sync query answered
     state_b: float = 602.0  # bytes on the wire per state (516 B payload)

@@ -213,14 +213,36 @@ def alpha(
     out = np.empty(pa.shape[0])
     for lo in range(0, pa.shape[0], _CHUNK):
         sl = slice(lo, lo + _CHUNK)
-        ca = corners(pa[sl], edge, height)
-        cb = corners(pb[sl], edge, height, off[sl])
-        res, done = _alpha_facing(ca, cb, off[sl])
-        if not done.all():
-            rest = ~done
-            res[rest] = _alpha_search(ca[rest], cb[rest])
-        out[sl] = res
+        out[sl] = _alpha_of(corners(pa[sl], edge, height),
+                            corners(pb[sl], edge, height, off[sl]), off[sl])
     return out.reshape(shape)
+
+
+def alpha_of_corners(ca: ArrayLike, cb: ArrayLike, offset: ArrayLike) -> Array:
+    """α in mm from plate corners (..., 4, 3) of a and of b (b's already moved by its base
+    offset, as :func:`corners` with ``offset`` gives them) and the offsets (..., 2) mm,
+    broadcast together: :func:`alpha` for corners computed once and shared by links."""
+    ca = np.asarray(ca, dtype=float)
+    cb = np.asarray(cb, dtype=float)
+    off = np.asarray(offset, dtype=float)
+    shape = np.broadcast_shapes(ca.shape[:-2], cb.shape[:-2], off.shape[:-1])
+    ca = np.broadcast_to(ca, (*shape, 4, 3)).reshape(-1, 4, 3)
+    cb = np.broadcast_to(cb, (*shape, 4, 3)).reshape(-1, 4, 3)
+    off = np.broadcast_to(off, (*shape, 2)).reshape(-1, 2)
+    out = np.empty(ca.shape[0])
+    for lo in range(0, ca.shape[0], _CHUNK):
+        sl = slice(lo, lo + _CHUNK)
+        out[sl] = _alpha_of(ca[sl], cb[sl], off[sl])
+    return out.reshape(shape)
+
+
+def _alpha_of(ca: Array, cb: Array, off: Array) -> Array:
+    """α (n,) of corners (n, 4, 3) against (n, 4, 3) at offsets (n, 2)."""
+    res, done = _alpha_facing(ca, cb, off)
+    if not done.all():
+        rest = ~done
+        res[rest] = _alpha_search(ca[rest], cb[rest])
+    return res
 
 
 def _alpha_search(ca: Array, cb: Array) -> Array:

@@ -148,18 +148,21 @@ def _alpha_at(
 def _alpha_at_common(
     pattern: Pattern, links: Sequence[Link], t: Array, geometry: TileGeometry
 ) -> tuple[Array, NDArray[np.bool_]]:
-    """:func:`_alpha_at` at the same times t (samples,) on every link: each tile's poses
-    and their reachability computed once per phase index, not once per link end (a grid's
-    links share a few phase indices: 39 links of 10 × 20 tiles along Δ, 21 indices)."""
+    """:func:`_alpha_at` at the same times t (samples,) on every link: each tile's poses,
+    their reachability and plate corners computed once per phase index, not once per link
+    end (a grid's links share a few phase indices: 39 links of 10 × 20 tiles along Δ, 21
+    indices)."""
     ks = np.array([(ln.k_a, ln.k_b) for ln in links], float)
     uniq, inv = np.unique(ks, return_inverse=True)
     inv = inv.reshape(ks.shape)
     poses = pattern.poses(t, uniq[:, None])  # (..., indices, samples, 3)
     ok_k = kin.reachable(poses, geometry)
-    off = np.array([ln.offset for ln in links], float)[:, None, :]
+    plates = kin.corners(poses, geometry.plate_edge, geometry.plate_height)
+    off = np.array([ln.offset for ln in links], float)[:, None, :]  # (links, 1, 2)
     ia, ib = inv[:, 0], inv[:, 1]
-    a = kin.alpha(poses[..., ia, :, :], poses[..., ib, :, :], off, geometry.plate_edge,
-                  geometry.plate_height)
+    cb = plates[..., ib, :, :, :]  # a new array: moved by each link's offset in place
+    cb[..., :2] += off[..., None, :]
+    a = kin.alpha_of_corners(plates[..., ia, :, :, :], cb, off)
     return a, ok_k[..., ia, :] & ok_k[..., ib, :]
 
 
