@@ -32,6 +32,23 @@ cdef inline void _substeps(double* th, double* sp, double tg, long n, double h,
     th[0], sp[0] = t, s
 
 
+cdef enum:
+    MAX_FACETS = 64  # facets of a LinearPD's admissible polygon, at most
+
+
+cdef bint _admits_at(double[][4] screen, int n, double u, double s, double z2) noexcept:
+    """LinearPD.admits_at over its screen."""
+    cdef int f
+    cdef double v
+    for f in range(n):
+        if z2 < screen[f][3]:
+            return True  # this facet and every later one pass
+        v = screen[f][0] * u + screen[f][1] * s
+        if not -screen[f][2] <= v <= screen[f][2]:
+            return False
+    return True
+
+
 def step_linear(list ths, list sps, list tgs, long n, double part, double sub, tuple lim,
                 lin, long recheck, double rel_slack, double abs_slack):
     """MotorModel._step_linear over the legs ``ths``/``sps``/``tgs`` (``n`` substeps of
@@ -43,6 +60,15 @@ def step_linear(list ths, list sps, list tgs, long n, double part, double sub, t
     w00, w01, w10, w11 = lin.w
     cdef double r2c = lin.r2_const, s_th = lin.s_theta
     cdef bint facets = bool(lin.facets)
+    # LinearPD.screen in C: (c0, c1, limit, z2_free) per facet, z2_free ascending
+    cdef double screen[MAX_FACETS][4]
+    cdef int n_screen = 0
+    for row in lin.screen:
+        if n_screen == MAX_FACETS:
+            raise ValueError(f"more than {MAX_FACETS} facets")
+        screen[n_screen][0], screen[n_screen][1], screen[n_screen][2], \
+            screen[n_screen][3] = row
+        n_screen += 1
     cdef dict powers = lin.powers
     cdef list th_out = [], sp_out = []
     cdef long jumps = 0, loops = 0, k, todo, i
@@ -66,7 +92,7 @@ def step_linear(list ths, list sps, list tgs, long n, double part, double sub, t
             u = th - tg
             z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
             z2 = z0 * z0 + z1 * z1
-            if z2 <= r2 or (facets and z2 <= r2th and lin.admits_at(u, sp, z2)):
+            if z2 <= r2 or (facets and z2 <= r2th and _admits_at(screen, n_screen, u, sp, z2)):
                 p = powers.get(n - k) or lin.power(n - k)
                 p00, p01, p10, p11 = p
                 th, sp = tg + (p00 * u + p01 * sp), p10 * u + p11 * sp
