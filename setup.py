@@ -14,7 +14,9 @@ else:
     # -ffp-contract=off: no fused multiply-adds, so the kernels round as Python does
     ext_modules = cythonize(
         [Extension(name, [name.replace(".", "/") + ".pyx"],
-                   extra_compile_args=["-ffp-contract=off"], optional=True)
+                   extra_compile_args=["-ffp-contract=off"])
          for name in ("tilenode.core._kernels", "tilenode.hardware._motor_kernels")],
         language_level=3, quiet=True)
+    for ext in ext_modules:
+        ext.optional = True  # a failed compile skips the kernel (cythonize drops the flag)
 setup(ext_modules=ext_modules)

@@ -248,3 +248,23 @@ def test_an_array_at_the_material_limit_moves_the_same_with_and_without_the_kern
     assert (c_on, c_off) == ("True", "False")
     assert run_on == run_off
     assert "hold" in run_on  # the killed tile's neighbours held: the late path ran too
+
+
+@pytest.mark.timeout(120)
+def test_without_a_c_compiler_the_build_goes_on_without_the_kernels(tmp_path) -> None:
+    pytest.importorskip("Cython", reason="Cython is in the test extra")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = {**os.environ, "CC": "/bin/false"}  # every compile fails
+    r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--build-lib",
+                        str(tmp_path / "lib"), "--build-temp", str(tmp_path / "tmp")],
+                       cwd=root, env=env, capture_output=True, text=True, timeout=100)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "failed" in (r.stdout + r.stderr).lower()  # setuptools says which it skipped
+    assert not list((tmp_path / "lib").rglob("*.so"))
+    env["CC"] = os.environ.get("CC", "cc")  # and with one, both kernels are built
+    r = subprocess.run([sys.executable, "setup.py", "-q", "build_ext", "--build-lib",
+                        str(tmp_path / "lib"), "--build-temp", str(tmp_path / "tmp")],
+                       cwd=root, env=env, capture_output=True, text=True, timeout=100)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert sorted(p.name.split(".")[0] for p in (tmp_path / "lib").rglob("*.so")) == [
+        "_kernels", "_motor_kernels"]
