@@ -17,6 +17,8 @@ from tilenode.core import kinematics as kin
 
 _kernels = pytest.importorskip("tilenode.core._kernels",
                                reason="the compiled kernels were not built")
+_node_kernels = pytest.importorskip("tilenode.node._node_kernels",
+                                    reason="the compiled kernels were not built")
 PY = kin.PYTHON
 
 angle = st.floats(-7.0, 7.0, allow_nan=False)
@@ -101,7 +103,7 @@ def _scans() -> tuple[object, object]:
               "S": (kin.facing_plan((0.0, -170.0)), (0.0, -170.0), 12.5),
               "W": (None, (-170.0, 3.0), 13.0)}  # off-axis: the full matching search
     args = (static, 150.0, 2.5, 190.0, _extrapolate, EXTRAPOLATE_TICKS)
-    return PyLinkScan(*args), _kernels.LinkScan(*args)
+    return PyLinkScan(*args), _node_kernels.LinkScan(*args)
 
 
 near_pose = st.tuples(st.floats(-3.2, 3.2), st.floats(0.0, 0.3), st.floats(60.0, 110.0))
@@ -140,7 +142,7 @@ def test_the_link_scan_is_the_same_bits(table, poses, dt, zone) -> None:
 
 def test_the_guard_uses_the_compiled_link_scan() -> None:
     from tilenode.node import linkscan
-    assert linkscan.LinkScan is _kernels.LinkScan
+    assert linkscan.LinkScan is _node_kernels.LinkScan
 
 
 # ----- the legs' nominal step ----------------------------------------------------------
@@ -157,11 +159,11 @@ speed3 = st.tuples(*[st.floats(-3.0, 3.0, allow_nan=False)] * 3)
 def test_follow_is_the_same_bits(theta, speed, target, prev, tspeed, dt, v_max, a_max,
                                  near) -> None:
     from tilenode.node import tracking
-    assert tracking.follow is _kernels.follow
+    assert tracking.follow is _node_kernels.follow
     # a target near the command as often as far: the landing branch and the catch-up
     target = tuple(t * near + th * (1.0 - near) for t, th in zip(target, theta, strict=True))
     args = (theta, speed, target, prev, tspeed, dt, v_max, a_max)
-    got, want = _kernels.follow(*args), tracking.PYTHON["follow"](*args)
+    got, want = _node_kernels.follow(*args), tracking.PYTHON["follow"](*args)
     assert same(got, want)
     if want[1]:
         assert got[0] is target  # the target itself, as the Python returns it
@@ -267,4 +269,4 @@ def test_without_a_c_compiler_the_build_goes_on_without_the_kernels(tmp_path) ->
                        cwd=root, env=env, capture_output=True, text=True, timeout=100)
     assert r.returncode == 0, r.stderr[-2000:]
     assert sorted(p.name.split(".")[0] for p in (tmp_path / "lib").rglob("*.so")) == [
-        "_kernels", "_motor_kernels"]
+        "_kernels", "_motor_kernels", "_node_kernels"]

@@ -73,7 +73,7 @@ def step_linear(list ths, list sps, list tgs, long n, double part, double sub, t
     cdef list th_out = [], sp_out = []
     cdef long jumps = 0, loops = 0, k, todo, i
     cdef double th, sp, tg, room, r2th = -1.0, r2 = 0.0, u, z0, z1, z2
-    cdef double p00, p01, p10, p11, v_set, acc
+    cdef double p00, p01, p10, p11
     if len(ths) != len(sps) or len(ths) != len(tgs):
         raise ValueError("legs, speeds and targets differ in number")
     for i in range(len(ths)):
@@ -102,19 +102,9 @@ def step_linear(list ths, list sps, list tgs, long n, double part, double sub, t
             k += todo
             loops += todo
             _substeps(&th, &sp, tg, todo, sub, pkp, vkp, vmax, amax, lo, hi)
-        if part:
+        if part:  # the partial substep: a plain one
             loops += 1
-            v_set = pkp * (tg - th)
-            v_set = vmax if v_set > vmax else -vmax if v_set < -vmax else v_set
-            acc = vkp * (v_set - sp)
-            acc = amax if acc > amax else -amax if acc < -amax else acc
-            sp += acc * part
-            sp = vmax if sp > vmax else -vmax if sp < -vmax else sp
-            th += sp * part
-            if th < lo:
-                th, sp = lo, 0.0
-            elif th > hi:
-                th, sp = hi, 0.0
+            _substeps(&th, &sp, tg, 1, part, pkp, vkp, vmax, amax, lo, hi)
         th_out.append(th)
         sp_out.append(sp)
     return th_out, sp_out, jumps, loops

@@ -3,7 +3,7 @@
 :class:`LinkScan` is what :class:`~tilenode.node.guard.AlphaGuard` asks many times a
 tick: :meth:`LinkScan.begin` takes the neighbours' poses once a tick, :meth:`LinkScan.scan`
 gives the worst α (mm) per link for a candidate pose of this tile. The Python class here
-is the reference; ``tilenode/core/_kernels.pyx`` compiles the same arithmetic to the same
+is the reference; ``tilenode/node/_node_kernels.pyx`` compiles the same arithmetic to the same
 bits (``tests/test_kernels.py``), and :data:`LinkScan` is that one when it was built.
 """
 
@@ -129,10 +129,13 @@ class PyLinkScan:
 
 
 def _compiled() -> type:
-    if not kinematics.COMPILED:
+    if not kinematics.COMPILED:  # not built, or TILENODE_PURE=1
         return PyLinkScan
-    from tilenode.core import _kernels  # type: ignore[attr-defined]
-    return _kernels.LinkScan  # type: ignore[no-any-return]
+    try:
+        from tilenode.node import _node_kernels  # type: ignore[attr-defined]
+    except ImportError:
+        return PyLinkScan
+    return _node_kernels.LinkScan  # type: ignore[no-any-return]
 
 
 #: The link scan the guard uses: the compiled one when :data:`kinematics.COMPILED`

@@ -177,10 +177,13 @@ def ramp(elapsed: float, duration: float, start: Legs, target: Legs) -> Legs:
             start[2] + s * (target[2] - start[2]))
 
 
-#: The Python definitions of the functions ``tilenode/core/_kernels.pyx`` compiles (the
-#: tests hold the two to the same bits)
+#: The Python definitions of the functions ``tilenode/node/_node_kernels.pyx`` compiles
+#: (the tests hold the two to the same bits)
 PYTHON = {"follow": follow}
 if kinematics.COMPILED:  # the compiled kernels were built (and TILENODE_PURE is not set)
-    from tilenode.core import _kernels  # type: ignore[attr-defined]
-
-    follow = _kernels.follow
+    try:
+        from tilenode.node import _node_kernels  # type: ignore[attr-defined]
+    except ImportError:
+        pass
+    else:
+        follow = _node_kernels.follow
