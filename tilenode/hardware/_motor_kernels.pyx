@@ -49,6 +49,17 @@ cdef bint _admits_at(double[][4] screen, int n, double u, double s, double z2) n
     return True
 
 
+cdef int _load_screen(tuple rows, double[][4] screen) except -1:
+    """LinearPD.screen into ``screen``; the number of facets."""
+    cdef int n = 0
+    if len(rows) > MAX_FACETS:
+        raise ValueError(f"{len(rows)} facets, at most {MAX_FACETS}")
+    for row in rows:
+        screen[n][0], screen[n][1], screen[n][2], screen[n][3] = row
+        n += 1
+    return n
+
+
 def step_linear(list ths, list sps, list tgs, long n, double part, double sub, tuple lim,
                 lin, long recheck, double rel_slack, double abs_slack):
     """MotorModel._step_linear over the legs ``ths``/``sps``/``tgs`` (``n`` substeps of
@@ -60,15 +71,10 @@ def step_linear(list ths, list sps, list tgs, long n, double part, double sub, t
     w00, w01, w10, w11 = lin.w
     cdef double r2c = lin.r2_const, s_th = lin.s_theta
     cdef bint facets = bool(lin.facets)
-    # LinearPD.screen in C: (c0, c1, limit, z2_free) per facet, z2_free ascending
+    # LinearPD.screen in C, (c0, c1, limit, z2_free) per facet by z2_free ascending:
+    # read when a leg first needs it (most steps are decided by the ellipse alone)
     cdef double screen[MAX_FACETS][4]
-    cdef int n_screen = 0
-    for row in lin.screen:
-        if n_screen == MAX_FACETS:
-            raise ValueError(f"more than {MAX_FACETS} facets")
-        screen[n_screen][0], screen[n_screen][1], screen[n_screen][2], \
-            screen[n_screen][3] = row
-        n_screen += 1
+    cdef int n_screen = -1
     cdef dict powers = lin.powers
     cdef list th_out = [], sp_out = []
     cdef long jumps = 0, loops = 0, k, todo, i
@@ -92,6 +98,8 @@ def step_linear(list ths, list sps, list tgs, long n, double part, double sub, t
             u = th - tg
             z0, z1 = w00 * u + w01 * sp, w10 * u + w11 * sp
             z2 = z0 * z0 + z1 * z1
+            if z2 > r2 and facets and z2 <= r2th and n_screen < 0:
+                n_screen = _load_screen(lin.screen, screen)
             if z2 <= r2 or (facets and z2 <= r2th and _admits_at(screen, n_screen, u, sp, z2)):
                 p = powers.get(n - k) or lin.power(n - k)
                 p00, p01, p10, p11 = p
