@@ -70,7 +70,7 @@ cdef class LinkScan:
         """PyLinkScan.begin."""
         cdef int k = 0, j, m, slot
         cdef double e = self._edge, hgt = self._height, lever = self._lever
-        cdef double nd, nf, nr, fa, fa2, fa_2, tilt2, gap, spread, ahead, tt, nbt, x
+        cdef double nd, nf, nr, fa, fa2, fa_2, fb, tilt2, gap, spread, ahead, tt, nbt, x
         cdef bint late = dt > 0.0, fresh
         cdef list dirs = [], lims = []
         cdef dict index = self._index
