@@ -49,11 +49,15 @@ def test_the_package_uses_the_compiled_kernels_when_they_were_built() -> None:
 @pytest.mark.timeout(60)
 def test_tilenode_pure_keeps_the_python_definitions() -> None:
     code = ("from tilenode.core import kinematics as k; "
-            "print(k.COMPILED, k.corners is k.PYTHON['corners'])")
+            "from tilenode.node import linkscan, tracking; "
+            "from tilenode.hardware import motor; "
+            "print(k.COMPILED, k.corners is k.PYTHON['corners'], "
+            "linkscan.LinkScan is linkscan.PyLinkScan, "
+            "tracking.follow is tracking.PYTHON['follow'], motor._kernels is None)")
     env = {**os.environ, "TILENODE_PURE": "1"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, timeout=50, check=True).stdout.split()
-    assert out == ["False", "True"]
+    assert out == ["False", "True", "True", "True", "True"]
 
 
 @settings(max_examples=400, deadline=None)

@@ -35,10 +35,10 @@ with no twist about its normal.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
+from tilenode.core.compiled import kernels
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
 
 TWO_PI = 2.0 * math.pi
@@ -355,19 +355,10 @@ PYTHON = {"corners": corners, "alpha_corners": alpha_corners, "alpha_facing": al
           "forward": forward, "inverse": inverse}
 
 
-def _compiled() -> bool:
-    """Take the compiled twins of :data:`PYTHON` when they were built (the same results to
-    the bit, see :mod:`tilenode.core._kernels`); ``TILENODE_PURE=1`` keeps the Python."""
-    if os.environ.get("TILENODE_PURE", "") not in ("", "0"):
-        return False
-    try:
-        from tilenode.core import _kernels  # type: ignore[attr-defined]
-    except ImportError:
-        return False
+# the compiled twins of PYTHON when they were built (the same results to the bit)
+_kernels = kernels("tilenode.core._kernels")
+if _kernels is not None:
     _kernels._load_matchings(MATCHINGS)
     globals().update({name: getattr(_kernels, name) for name in PYTHON})
-    return True
-
-
 #: True when the per-tick functions of this module are the compiled ones
-COMPILED = _compiled()
+COMPILED = _kernels is not None

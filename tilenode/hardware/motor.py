@@ -20,21 +20,18 @@ beyond the acceleration clamp.
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tilenode.core import kinematics
+from tilenode.core.compiled import kernels
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.hardware.motor_linear import ABS_SLACK, REL_SLACK, linear_pd
 from tilenode.hardware.motor_substep import pd_substeps, substeps_of
 
-_kernels = None  # the compiled free PD run (tilenode/hardware/_motor_kernels.pyx), if built
-if kinematics.COMPILED:  # the kernels were built and TILENODE_PURE is not set
-    with contextlib.suppress(ImportError):
-        from tilenode.hardware import _motor_kernels as _kernels  # type: ignore[attr-defined, no-redef]
+# the compiled free PD run (tilenode/hardware/_motor_kernels.pyx) when it was built
+_kernels = kernels("tilenode.hardware._motor_kernels")
 
 Array = NDArray[np.float64]
 

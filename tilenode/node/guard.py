@@ -93,18 +93,17 @@ class AlphaGuard:
         self.brake_accel = brake_accel
         self.zone = zone
         self._last_h = math.inf
-        self._limit = {d: ln.material + tolerance for d, ln in links.items()}
         self._plans = {d: facing_plan(ln.offset) for d, ln in links.items()}
-        # per direction: what begin needs of its link, in one lookup
-        self._static = {d: (self._plans[d], ln.offset, self._limit[d]) for d, ln in links.items()}
+        # per direction: its facing plan, base offset and limit, what the scan needs
+        static = {d: (self._plans[d], ln.offset, ln.material + tolerance)
+                  for d, ln in links.items()}
         # mm a plate corner moves per rad of tilt vector, at most: the centre (r/2 ≤ a) and
         # the corner's lever (half-diagonal, plate height)
         lever = geometry.half_leg + geometry.plate_edge / math.sqrt(2.0) + abs(
             geometry.plate_height)
-        self._links = LinkScan(self._static, geometry.plate_edge, geometry.plate_height,
-                               lever, _extrapolate, EXTRAPOLATE_TICKS)
-        self._dirs: list[str] = []
-        self._lims: list[float] = []
+        #: this tick's links: their directions (``dirs``) and limits (``lims``, mm)
+        self._links = LinkScan(static, geometry.plate_edge, geometry.plate_height, lever,
+                               _extrapolate, EXTRAPOLATE_TICKS)
 
     # ----- per tick -----------------------------------------------------
     def begin(self, neighbours: Mapping[str, Neighbour], t: float | None = None,
@@ -112,12 +111,11 @@ class AlphaGuard:
         """Take this tick's neighbour poses at array time ``t`` (s); see
         :meth:`LinkScan.begin <tilenode.node.linkscan.PyLinkScan.begin>`."""
         self._links.begin(neighbours, t, dt)
-        self._dirs, self._lims = self._links.dirs, self._links.lims
 
     @property
     def active(self) -> bool:
         """True when some linked neighbour is known this tick."""
-        return bool(self._dirs)
+        return bool(self._links.dirs)
 
     def worst(self, pose: Pose, exact: bool = False) -> list[float]:
         """Worst α (mm) per link of this tick against every pose of that neighbour.
@@ -134,14 +132,14 @@ class AlphaGuard:
     def headroom(self, worst: list[float]) -> float:
         """min over links of L + tolerance − α (mm); +inf without neighbours."""
         h = math.inf
-        for a, lim in zip(worst, self._lims, strict=True):
+        for a, lim in zip(worst, self._links.lims, strict=True):
             if lim - a < h:
                 h = lim - a
         return h
 
     def alphas(self, worst: list[float]) -> dict[str, float]:
         """Direction → worst α (mm), from a :meth:`worst` list of this tick."""
-        dirs = self._dirs
+        dirs = self._links.dirs
         # zip(strict=True)'s check by hand: a keyword argument makes zip a third of a µs
         # slower, and this runs every tick
         if len(worst) != len(dirs):
@@ -150,8 +148,9 @@ class AlphaGuard:
 
     def limiting(self, worst: list[float], below: float) -> str:
         """Directions whose headroom is under ``below`` mm, comma-separated."""
-        return ",".join(d for d, a, lim in zip(self._dirs, worst, self._lims, strict=True)
-                        if lim - a < below) or ",".join(self._dirs)
+        dirs = self._links.dirs
+        return ",".join(d for d, a, lim in zip(dirs, worst, self._links.lims, strict=True)
+                        if lim - a < below) or ",".join(dirs)
 
     def measured(self, pose: Pose, neighbours: Mapping[str, Neighbour]) -> dict[str, float]:
         """α (mm) per link between ``pose`` and each neighbour's measured pose (what a tile
@@ -176,7 +175,7 @@ class AlphaGuard:
         """
         if pose_nom is None:
             pose_nom = self.forward(theta_nom)
-        if not self._dirs:
+        if not self._links.dirs:
             self._last_h = math.inf
             return Verdict(theta_nom, pose_nom)
         w_nom, h_nom = self._scan(pose_nom, False)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 
-from tilenode.core import kinematics
+from tilenode.core.compiled import kernels
 from tilenode.core.kinematics import FacingPlan, Pose, Vec, alpha_facing, corners
 from tilenode.node.neighbours import Neighbour
 
@@ -128,15 +128,6 @@ class PyLinkScan:
         return out, room
 
 
-def _compiled() -> type:
-    if not kinematics.COMPILED:  # not built, or TILENODE_PURE=1
-        return PyLinkScan
-    try:
-        from tilenode.node import _node_kernels  # type: ignore[attr-defined]
-    except ImportError:
-        return PyLinkScan
-    return _node_kernels.LinkScan  # type: ignore[no-any-return]
-
-
-#: The link scan the guard uses: the compiled one when :data:`kinematics.COMPILED`
-LinkScan = _compiled()
+_kernels = kernels("tilenode.node._node_kernels")
+#: The link scan the guard uses: the compiled one when it was built
+LinkScan: type = PyLinkScan if _kernels is None else _kernels.LinkScan

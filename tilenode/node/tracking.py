@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-from tilenode.core import kinematics
+from tilenode.core.compiled import kernels
 from tilenode.core.ramps import smoothstep
 
 Legs = tuple[float, float, float]
@@ -180,10 +180,6 @@ def ramp(elapsed: float, duration: float, start: Legs, target: Legs) -> Legs:
 #: The Python definitions of the functions ``tilenode/node/_node_kernels.pyx`` compiles
 #: (the tests hold the two to the same bits)
 PYTHON = {"follow": follow}
-if kinematics.COMPILED:  # the compiled kernels were built (and TILENODE_PURE is not set)
-    try:
-        from tilenode.node import _node_kernels  # type: ignore[attr-defined]
-    except ImportError:
-        pass
-    else:
-        follow = _node_kernels.follow
+_kernels = kernels("tilenode.node._node_kernels")
+if _kernels is not None:
+    follow = _kernels.follow

@@ -71,6 +71,7 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
     # a lone agent's puts leave together already (one tick's); a group's are held
     telemetry = HeldPuts(mono, STATE_HOLD) if group else None
     outbox = HeldPuts(mono, LINK_HOLD) if group else None
+    holds = [h for h in (outbox, telemetry) if h is not None]  # links first, then states
     for a, _ in live:
         a.telemetry, a.outbox = telemetry, outbox
     # deadlines on the process's monotonic clock (an agent's own clock may be skewed)
@@ -92,10 +93,8 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
             if a.tick_due():
                 heapq.heappush(heap, (mono() + a.due_in(), n, a, t))
             else:  # died: withdrawn at once, no ramp (what it put so far goes first)
-                if outbox is not None:
-                    outbox.flush()
-                if telemetry is not None:
-                    telemetry.flush()
+                for held in holds:
+                    held.flush()
                 live.remove((a, t))
                 await _withdraw(a, t)
         # links leave when no tick is due any more (the ticks that fell due meanwhile run
@@ -104,9 +103,8 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
             outbox.flush()
         if telemetry is not None and telemetry.due():
             telemetry.flush()
-    for held in (outbox, telemetry):
-        if held is not None:
-            held.flush()
+    for held in holds:
+        held.flush()
     for a, _ in live:  # the ramp to rest puts at once
         a.telemetry = a.outbox = None
 
