@@ -16,19 +16,21 @@ from libc.math cimport acos, asin, atan2, cos, isfinite, isinf, sin, sqrt
 from tilenode.core.geometry import DEFAULT_GEOMETRY
 
 cdef double NAN = float("nan")
-cdef double LIMIT_TOL = 1e-7
-cdef double LEVEL_EPS = 1e-9
 cdef double PI = 3.141592653589793
 
-
+# kinematics' own constants and tables, given by _load (NaN and zeros until then)
+cdef double LIMIT_TOL = NAN
+cdef double LEVEL_EPS = NAN
 # every edge matching of two plates, as (i, j) into the 4 × 4 corner distances
 # (kinematics.MATCHINGS, in its order)
 cdef int MATCH_I[32]
 cdef int MATCH_J[32]
 
 
-def _load_matchings(matchings):
-    """Fill the C table of edge matchings from kinematics.MATCHINGS (called once)."""
+def _load(matchings, double limit_tol, double level_eps):
+    """Take kinematics.MATCHINGS, LIMIT_TOL and LEVEL_EPS (called once, by kinematics: the
+    values are written in one place)."""
+    global LIMIT_TOL, LEVEL_EPS
     cdef int k = 0
     if len(matchings) != 32:
         raise ValueError(f"{len(matchings)} matchings, expected 32")
@@ -36,6 +38,7 @@ def _load_matchings(matchings):
         MATCH_I[k] = i
         MATCH_J[k] = j
         k += 1
+    LIMIT_TOL, LEVEL_EPS = limit_tol, level_eps
 
 
 cdef inline double _dist(double ax, double ay, double az, double bx, double by, double bz) noexcept:

@@ -358,7 +358,7 @@ PYTHON = {"corners": corners, "alpha_corners": alpha_corners, "alpha_facing": al
 # the compiled twins of PYTHON when they were built (the same results to the bit)
 _kernels = kernels("tilenode.core._kernels")
 if _kernels is not None:
-    _kernels._load_matchings(MATCHINGS)
+    _kernels._load(MATCHINGS, LIMIT_TOL, LEVEL_EPS)
     globals().update({name: getattr(_kernels, name) for name in PYTHON})
 #: True when the per-tick functions of this module are the compiled ones
 COMPILED = _kernels is not None

@@ -156,7 +156,14 @@ cdef class LinkScan:
 
 # ----- the legs' nominal step (tilenode.node.tracking) -----------------------------------
 
-cdef double CATCH_UP = 0.5  # tracking.CATCH_UP
+cdef double CATCH_UP = float("nan")  # tracking.CATCH_UP, given by _load
+
+
+def _load(double catch_up):
+    """Take tracking.CATCH_UP (called once, by tracking: the value is written in one
+    place)."""
+    global CATCH_UP
+    CATCH_UP = catch_up
 
 
 cdef inline double _clip(double x, double lo, double hi):

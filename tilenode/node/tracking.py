@@ -182,4 +182,5 @@ def ramp(elapsed: float, duration: float, start: Legs, target: Legs) -> Legs:
 PYTHON = {"follow": follow}
 _kernels = kernels("tilenode.node._node_kernels")
 if _kernels is not None:
+    _kernels._load(CATCH_UP)
     follow = _kernels.follow
