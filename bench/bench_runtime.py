@@ -8,7 +8,8 @@ Prints, with the settings used:
 * pattern change: delay from the put to apply_at (ms), and how each tile switched
   (first tick with the new version minus apply_at, ms),
 * CPU per agent process (% of one core) and RSS (MB),
-* the CPU cost of one tile-tick (µs, all tile processes' threads), and with ``--probe``
+* the CPU cost of one tile-tick (µs, all tile processes' threads), by thread (the tick
+  loop, Zenoh's rx, tx, app and net threads: CPU and wake-ups, from /proc), with ``--probe``
   (default) its split into control, encode/decode, backend, transport and the loop
   (``bench/probe.py``), and the coordinator's (router's) CPU per tile-tick.
 
@@ -55,6 +56,46 @@ def rss_mb(pid: int) -> float:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024
     return float("nan")
+
+
+def thread_counts(pid: int) -> dict[str, tuple[float, int]]:
+    """Per thread of ``pid``, summed by name: (CPU s, voluntary context switches, i.e. times
+    it went to sleep and was woken). The main thread is ``loop`` (the agents' tick loop)."""
+    out: dict[str, tuple[float, int]] = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{pid}/task/{tid}/status") as f:
+                wakes = next(int(line.split()[1]) for line in f
+                             if line.startswith("voluntary_ctxt_switches"))
+            with open(f"/proc/{pid}/task/{tid}/comm") as f:
+                name = "loop" if int(tid) == pid else f.read().strip()
+        except (OSError, StopIteration):
+            continue  # a thread that ended meanwhile
+        cpu, n = out.get(name, (0.0, 0))
+        out[name] = (cpu + (int(fields[11]) + int(fields[12])) / TICK, n + wakes)
+    return out
+
+
+def thread_split(before: dict[int, dict], after: dict[int, dict], tile_ticks: float,
+                 ) -> dict[str, tuple[float, float]]:
+    """µs of CPU and wake-ups per tile-tick of each thread name over all tile processes,
+    threads that used no CPU left out."""
+    sums: dict[str, list[float]] = {}
+    for pid, now in after.items():
+        for name, (cpu, wakes) in now.items():
+            cpu0, wakes0 = before.get(pid, {}).get(name, (0.0, 0))
+            acc = sums.setdefault(name, [0.0, 0.0])
+            acc[0] += cpu - cpu0
+            acc[1] += wakes - wakes0
+    n = max(1.0, tile_ticks)
+    return {name: (1e6 * cpu / n, wakes / n) for name, (cpu, wakes) in
+            sorted(sums.items(), key=lambda kv: -kv[1][0]) if cpu > 0}
 
 
 def machine_cpu() -> tuple[float, float]:
@@ -140,6 +181,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
             pids = {p.pid for p in procs.agents.values()}
             coord = procs.coordinator.pid if procs.coordinator else None
             cpu0 = {pid: cpu_seconds(pid) for pid in pids}
+            threads0 = {pid: thread_counts(pid) for pid in pids}
             coord0 = cpu_seconds(coord) if coord else 0.0
             probe0 = probe.read(probe_dir) if probe_dir else {}
             m0 = machine_cpu()
@@ -154,6 +196,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
             w1 = time.monotonic()
             m1 = machine_cpu()
             cpu1 = {pid: cpu_seconds(pid) for pid in pids}
+            threads1 = {pid: thread_counts(pid) for pid in pids}
             coord1 = cpu_seconds(coord) if coord else 0.0
             probe1 = probe.read(probe_dir) if probe_dir else {}
             rss = {pid: rss_mb(pid) for pid in pids}
@@ -219,6 +262,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
         # the array's own share of the machine (tiles and coordinator), whatever else runs
         "array_cpu": (tile_cpu + coord1 - coord0) / elapsed / (os.cpu_count() or 1),
         "split_us": probe.split(probe0, probe1) if probe_dir else None,
+        "threads_per_tick": thread_split(threads0, threads1, ticks_per_s * elapsed),
         "state_rate": _state_rate(hist),
         "states_received_per_s": received / span,
         "messages_sent_per_s": received / span + ticks_per_s * n_links / max(1, len(hist)),
@@ -245,6 +289,13 @@ def split_line(r: dict) -> str:
             f"(loop thread {s['transport_loop']:.0f}, Zenoh threads {s['zenoh_threads']:.0f}) "
             f"+ loop {s['loop']:.0f}; {s['encodes_per_tick']:.2f} encodes and "
             f"{s['decodes_per_tick']:.2f} decodes a tick")
+
+
+def threads_line(r: dict) -> str:
+    """Each thread's µs of CPU and wake-ups per tile-tick (from /proc, 10 ms resolution
+    summed over all tile processes)."""
+    return ", ".join(f"{name} {us:.0f} µs ({wakes:.2f} wake-ups)"
+                     for name, (us, wakes) in r["threads_per_tick"].items())
 
 
 def add_common(ap: argparse.ArgumentParser) -> None:
@@ -286,6 +337,7 @@ def main() -> None:
           f"RSS {r['rss_mb_total']:.0f} MB in all; "
           f"coordinator {r['coordinator_cpu']:.1f} % ({r['router_tick_us']:.0f} µs a tile-tick)")
     print(f"tile-tick          {split_line(r)}")
+    print(f"  by thread        {threads_line(r)}")
     print(f"messages           {r['messages_sent_per_s']:.0f}/s sent by tiles; monitor received "
           f"{r['states_received_per_s']:.0f} states/s")
     print(f"exit codes         {r['exit_codes']}")
