@@ -5,6 +5,9 @@ Prints, with the settings used:
 * commanded-phase skew p99 (ms): on one host every process shares CLOCK_MONOTONIC, so
   each tile's (array time − monotonic) is its phase offset; the skew is the largest
   difference between two tiles' offsets at the same moment,
+* a reference tick: the CPU (µs) of a tile-tick in memory in a process ticking alongside,
+  after each period asleep and run straight (the host's idle penalty moves from run to
+  run, and with it every lone tile's cost),
 * pattern change: delay from the put to apply_at (ms), and how each tile switched
   (first tick with the new version minus apply_at, ms),
 * CPU per agent process (% of one core) and RSS (MB),
@@ -140,6 +143,47 @@ def floor_lateness(proc: subprocess.Popen) -> tuple[float, np.ndarray]:
     return 100 * vals[0], np.array(vals[1:])
 
 
+_REFERENCE = """
+import sys, time
+from sim.virtual import VirtualBus
+from tilenode.core.arrayspec import ArraySpec, grid_tiles
+rate, n = float(sys.argv[1]), int(sys.argv[2])
+bus = VirtualBus(ArraySpec(tiles=grid_tiles(1, 2)), initial={"preset": "A", "phi_max": 0.08},
+                 state_rate=20)
+bus.run(40)
+bus.arm()
+bus.run(100)
+def timed(ticks, period):
+    cpu, nxt = 0.0, time.monotonic()
+    for _ in range(ticks):
+        if period:
+            nxt += period
+            time.sleep(max(0.0, nxt - time.monotonic()))
+        t0 = time.thread_time()
+        bus.run(1)
+        cpu += time.thread_time() - t0
+    return cpu / ticks / len(bus.agents) * 1e6
+print(timed(n, 1.0 / rate), timed(300, 0.0))
+"""
+
+
+def reference_process(rate: float, seconds: float) -> subprocess.Popen:
+    """Two tiles in memory (``sim.virtual``) ticking at ``rate`` Hz alongside the array: what
+    the same tick costs on this host at this moment, after a period asleep and run straight
+    (the host's idle penalty, :mod:`bench_idle`, moves from run to run)."""
+    env = {**os.environ, "PYTHONPATH": str(BENCH.parent)}
+    return subprocess.Popen([sys.executable, "-c", _REFERENCE, str(rate), str(int(rate * seconds))],
+                            stdout=subprocess.PIPE, text=True, env=env)
+
+
+def reference_cost(proc: subprocess.Popen) -> tuple[float, float]:
+    """(µs of CPU an agent tick after a period asleep, the same run straight) of a
+    :func:`reference_process`."""
+    out, _ = proc.communicate(timeout=600)
+    cold, warm = (float(x) for x in out.split())
+    return cold, warm
+
+
 def child_env(code: str | None, probe_dir: str | None) -> dict[str, str]:
     """The tiles' and coordinator's PYTHONPATH: ``code`` (another checkout) first, the
     probes (``bench/probe_site``) before it when ``probe_dir`` is set."""
@@ -187,6 +231,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
             m0 = machine_cpu()
             w0 = time.monotonic()
             floor = floor_process(rate, duration)
+            reference = reference_process(rate, duration)
             time.sleep(duration / 2)
             v0 = max(s["version"] for s in mon.snapshot().values())
             t_put = time.monotonic()
@@ -205,6 +250,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
                 pattern = mon.patterns[-1]
                 pattern = next(p for p in mon.patterns if p["version"] == v0 + 1)
             floor_cpu, floor_late = floor_lateness(floor)
+            ref_cold, ref_warm = reference_cost(reference)
     finally:
         codes = procs.stop()
         if probe_dir:
@@ -247,6 +293,8 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
         "floor_cpu": floor_cpu,
         "floor_p50_ms": 1e3 * float(np.percentile(floor_late, 50)),
         "floor_p99_ms": 1e3 * float(np.percentile(floor_late, 99)),
+        "reference_tick_us": ref_cold,
+        "reference_warm_us": ref_warm,
         "lateness_p99_quiet_ms": 1e3 * float(np.percentile(quiet, 99)),
         "worst_1pct_near_put": float(np.mean([-0.1 <= dt <= 1.0 for _, dt in worst_at])),
         "skew_p50_ms": 1e3 * float(np.percentile(skew, 50)),
@@ -325,6 +373,8 @@ def main() -> None:
           f"{r['lateness_p99_ms']:6.2f} ms   ({r['ticks_per_s']:.0f} ticks/s)")
     print(f"  machine floor      p50 {r['floor_p50_ms']:6.2f} ms   p99 {r['floor_p99_ms']:6.2f} ms"
           f"   CPU {r['floor_cpu']:.1f} % (a process doing nothing but tick, alongside)")
+    print(f"  reference tick     {r['reference_tick_us']:6.0f} µs after a period asleep, "
+          f"{r['reference_warm_us']:.0f} µs run straight (two tiles in memory, alongside)")
     print(f"  away from the change p99 {r['lateness_p99_quiet_ms']:6.2f} ms; "
           f"{100 * r['worst_1pct_near_put']:.0f} % of the worst 1 % of ticks fell in the 1.1 s "
           "around the put")
