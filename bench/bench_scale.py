@@ -51,7 +51,7 @@ def main() -> None:
     print(f"{'tiles':>5} {'Hz':>4} {'procs':>5} {'CPU%':>5} {'arr%':>4} {'late p50':>8} "
           f"{'late p99':>8} "
           f"{'skew p99':>8} {'put→apply':>9} {'spread':>7} {'at':>3} {'st/s':>5} "
-          f"{'RSS MB':>7} {'floor p99':>9} {'load':>5} {'µs/tick':>7} {'router':>6}  "
+          f"{'RSS MB':>7} {'floor p99':>9} {'ref µs':>6} {'load':>5} {'µs/tick':>7} {'router':>6}  "
           "split µs: control codec backend transport (loop thread + Zenoh) loop  code")
     for n in [int(x) for x in args.sizes.split(",")]:
         for rate in [float(x) for x in args.rates.split(",")]:
@@ -82,14 +82,17 @@ def main() -> None:
                       f"{r['apply_spread_ms']:>7.2f} "
                       f"{'yes' if r['all_switched_at_apply'] else 'NO':>3} "
                       f"{r['state_rate']:>5.1f} {r['rss_mb_total']:>7.0f} "
-                      f"{r['floor_p99_ms']:>9.2f} {r['load']:>5.1f} {r['tile_tick_us']:>7.0f} "
+                      f"{r['floor_p99_ms']:>9.2f} {r['reference_tick_us']:>6.0f} {r['load']:>5.1f} "
+                      f"{r['tile_tick_us']:>7.0f} "
                       f"{r['router_tick_us']:>6.0f}  {split}  {r['code']}", flush=True)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=1)
     print("(lateness and skew in ms; CPU% = whole machine busy, other jobs included; arr% = "
           "the share of the machine the tiles and the coordinator used; floor "
-          "p99 = lateness of a process that only ticks, alongside; at = every tile switched "
+          "p99 = lateness of a process that only ticks, alongside; ref µs = a tile-tick in memory "
+          "after each period asleep, in a process alongside (bench_runtime.py); at = every "
+          "tile switched "
           "at apply_at; st/s = states per tile per second; µs/tick = CPU of the tile "
           "processes per tile-tick; router = the coordinator's)")
 
