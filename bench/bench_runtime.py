@@ -170,7 +170,8 @@ print(timed(n, 1.0 / rate), timed(300, 0.0))
 def reference_process(rate: float, seconds: float) -> subprocess.Popen:
     """Two tiles in memory (``sim.virtual``) ticking at ``rate`` Hz alongside the array: what
     the same tick costs on this host at this moment, after a period asleep and run straight
-    (the host's idle penalty, :mod:`bench_idle`, moves from run to run)."""
+    (the host's idle penalty, :mod:`bench_idle`, moves from run to run). Always this
+    checkout's code, also with ``--code``, so that two codes compared share one yardstick."""
     env = {**os.environ, "PYTHONPATH": str(BENCH.parent)}
     return subprocess.Popen([sys.executable, "-c", _REFERENCE, str(rate), str(int(rate * seconds))],
                             stdout=subprocess.PIPE, text=True, env=env)
@@ -180,7 +181,10 @@ def reference_cost(proc: subprocess.Popen) -> tuple[float, float]:
     """(µs of CPU an agent tick after a period asleep, the same run straight) of a
     :func:`reference_process`."""
     out, _ = proc.communicate(timeout=600)
-    cold, warm = (float(x) for x in out.split())
+    try:
+        cold, warm = (float(x) for x in out.split())
+    except ValueError:  # it failed (its error went to stderr): the figures go on without it
+        return float("nan"), float("nan")
     return cold, warm
 
 
