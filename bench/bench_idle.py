@@ -24,11 +24,26 @@ from sim.virtual import VirtualBus
 from tilenode.core.arrayspec import ArraySpec, grid_tiles
 
 
-def tick_cost(bus: VirtualBus, gap_s: float, ticks: int) -> float:
-    """µs of thread CPU an agent tick, with ``gap_s`` s of sleep before every bus tick."""
+def warm_bus(tiles: int) -> VirtualBus:
+    """A row of ``tiles`` tiles in memory (pattern A), armed and past its start-up."""
+    bus = VirtualBus(ArraySpec(tiles=grid_tiles(1, tiles)),
+                     initial={"preset": "A", "phi_max": 0.08}, state_rate=20)
+    bus.run(40)
+    bus.arm()
+    bus.run(100)
+    return bus
+
+
+def tick_cost(bus: VirtualBus, gap_s: float, ticks: int, *, paced: bool = False) -> float:
+    """µs of thread CPU an agent tick, with ``gap_s`` s of sleep before every bus tick, or
+    ``paced``: bus ticks on deadlines ``gap_s`` s apart (a tile's period), sleeping to each."""
     cpu = 0.0
+    deadline = time.monotonic()
     for _ in range(ticks):
-        if gap_s:
+        if paced:
+            deadline += gap_s
+            time.sleep(max(0.0, deadline - time.monotonic()))
+        elif gap_s:
             time.sleep(gap_s)
         t0 = time.thread_time()
         bus.run(1)
@@ -45,11 +60,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     a = ap.parse_args()
     gaps = [float(g) for g in a.gaps.split(",")]
-    bus = VirtualBus(ArraySpec(tiles=grid_tiles(1, a.tiles)),
-                     initial={"preset": "A", "phi_max": 0.08}, state_rate=20)
-    bus.run(40)
-    bus.arm()
-    bus.run(100)
+    bus = warm_bus(a.tiles)
     costs: dict[float, list[float]] = {g: [] for g in gaps}
     for _ in range(a.rounds):
         for g in gaps:

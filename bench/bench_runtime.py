@@ -47,8 +47,10 @@ TICK = os.sysconf("SC_CLK_TCK")
 BENCH = Path(__file__).resolve().parent
 
 
-def cpu_seconds(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
+def cpu_seconds(pid: int, tid: int | None = None) -> float:
+    """CPU s (user + system) of process ``pid``, or of its thread ``tid``."""
+    path = f"/proc/{pid}/stat" if tid is None else f"/proc/{pid}/task/{tid}/stat"
+    with open(path) as f:
         fields = f.read().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / TICK
 
@@ -71,8 +73,7 @@ def thread_counts(pid: int) -> dict[str, tuple[float, int]]:
         return out
     for tid in tids:
         try:
-            with open(f"/proc/{pid}/task/{tid}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
+            cpu_s = cpu_seconds(pid, int(tid))
             with open(f"/proc/{pid}/task/{tid}/status") as f:
                 wakes = next(int(line.split()[1]) for line in f
                              if line.startswith("voluntary_ctxt_switches"))
@@ -81,7 +82,7 @@ def thread_counts(pid: int) -> dict[str, tuple[float, int]]:
         except (OSError, StopIteration):
             continue  # a thread that ended meanwhile
         cpu, n = out.get(name, (0.0, 0))
-        out[name] = (cpu + (int(fields[11]) + int(fields[12])) / TICK, n + wakes)
+        out[name] = (cpu + cpu_s, n + wakes)
     return out
 
 
@@ -144,26 +145,11 @@ def floor_lateness(proc: subprocess.Popen) -> tuple[float, np.ndarray]:
 
 
 _REFERENCE = """
-import sys, time
-from sim.virtual import VirtualBus
-from tilenode.core.arrayspec import ArraySpec, grid_tiles
+import sys
+from bench_idle import tick_cost, warm_bus
 rate, n = float(sys.argv[1]), int(sys.argv[2])
-bus = VirtualBus(ArraySpec(tiles=grid_tiles(1, 2)), initial={"preset": "A", "phi_max": 0.08},
-                 state_rate=20)
-bus.run(40)
-bus.arm()
-bus.run(100)
-def timed(ticks, period):
-    cpu, nxt = 0.0, time.monotonic()
-    for _ in range(ticks):
-        if period:
-            nxt += period
-            time.sleep(max(0.0, nxt - time.monotonic()))
-        t0 = time.thread_time()
-        bus.run(1)
-        cpu += time.thread_time() - t0
-    return cpu / ticks / len(bus.agents) * 1e6
-print(timed(n, 1.0 / rate), timed(300, 0.0))
+bus = warm_bus(2)
+print(tick_cost(bus, 1.0 / rate, n, paced=True), tick_cost(bus, 0.0, 300))
 """
 
 
@@ -172,7 +158,7 @@ def reference_process(rate: float, seconds: float) -> subprocess.Popen:
     the same tick costs on this host at this moment, after a period asleep and run straight
     (the host's idle penalty, :mod:`bench_idle`, moves from run to run). Always this
     checkout's code, also with ``--code``, so that two codes compared share one yardstick."""
-    env = {**os.environ, "PYTHONPATH": str(BENCH.parent)}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(BENCH), str(BENCH.parent)])}
     return subprocess.Popen([sys.executable, "-c", _REFERENCE, str(rate), str(int(rate * seconds))],
                             stdout=subprocess.PIPE, text=True, env=env)
 

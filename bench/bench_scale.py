@@ -90,11 +90,10 @@ def main() -> None:
             json.dump(rows, f, indent=1)
     print("(lateness and skew in ms; CPU% = whole machine busy, other jobs included; arr% = "
           "the share of the machine the tiles and the coordinator used; floor "
-          "p99 = lateness of a process that only ticks, alongside; ref µs = a tile-tick in memory "
-          "after each period asleep, in a process alongside (bench_runtime.py); at = every "
-          "tile switched "
-          "at apply_at; st/s = states per tile per second; µs/tick = CPU of the tile "
-          "processes per tile-tick; router = the coordinator's)")
+          "p99 = lateness of a process that only ticks, alongside; ref µs = a tile-tick in "
+          "memory after each period asleep, in a process alongside (bench_runtime.py); at = "
+          "every tile switched at apply_at; st/s = states per tile per second; µs/tick = CPU "
+          "of the tile processes per tile-tick; router = the coordinator's)")
 
 
 if __name__ == "__main__":
