@@ -55,6 +55,11 @@ def add_agent_options(p: argparse.ArgumentParser) -> None:
                    help="state messages per second (default %(default)g: enough to watch; "
                         "0 or the tick rate: every tick); link messages go every tick, and a "
                         "state goes at once on a change of mode, reason, version or error")
+    p.add_argument("--links-over-zenoh", action="store_true",
+                   help="send every link message through Zenoh, also to tiles in this "
+                        "process or on this host (default: in memory within a process, as "
+                        "datagrams between the ports on one host; always through Zenoh with "
+                        "a --zenoh-config file)")
     p.add_argument("--clock-timeout", type=float, default=0.3,
                    help="s without a clock message before the coordinator is declared lost")
     add_log_level(p, "WARNING")
@@ -164,9 +169,11 @@ def _run(args: argparse.Namespace) -> int:
 
     async def main(stop):
         from tilenode.runtime.agent import Agent
+        from tilenode.runtime.hostlinks import allowed
         from tilenode.runtime.loop import run_agents
 
-        return await run_agents([Agent(config, backend)], config.zenoh, stop)
+        return await run_agents([Agent(config, backend)], config.zenoh, stop,
+                                host_links=allowed(config.zenoh, args.links_over_zenoh))
 
     quiet_gc()
     return run_async(main)

@@ -50,9 +50,6 @@ def parse_ids(text: str) -> list[int]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="tilenode group", description=__doc__.splitlines()[0])
     p.add_argument("--tiles", required=True, help="tile ids of the --grid to run, e.g. 1-25")
-    p.add_argument("--links-over-zenoh", action="store_true",
-                   help="send the links between agents of this group through Zenoh too, as "
-                        "separate processes would (for comparison)")
     add_agent_options(p)
     p.add_argument("--test-die", action="append", default=[], metavar="ID:AFTER",
                    help="fault injection (tests only): tile ID stops AFTER s after its first "
@@ -117,6 +114,7 @@ def _run(args: argparse.Namespace) -> int:
     from tilenode.analysis import kinematics
     from tilenode.hardware.backends.sim import SimBackend
     from tilenode.runtime.agent import Agent
+    from tilenode.runtime.hostlinks import allowed
     from tilenode.runtime.loop import run_agents
 
     setup_logging(args.log_level)
@@ -129,7 +127,8 @@ def _run(args: argparse.Namespace) -> int:
     agents = [Agent(c, SimBackend(theta0=theta0, clock=time.monotonic)) for c in configs]
 
     async def main(stop: asyncio.Event) -> int:
-        return await run_agents(agents, opts, stop, local_links=not args.links_over_zenoh)
+        return await run_agents(agents, opts, stop, local_links=not args.links_over_zenoh,
+                                host_links=allowed(opts, args.links_over_zenoh))
 
     quiet_gc()
     return run_async(main)

@@ -110,13 +110,16 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
 
 
 async def run_agents(agents: list[Agent], options: ZenohOptions, stop: asyncio.Event, *,
-                     local_links: bool = True) -> int:
+                     local_links: bool = True, host_links: bool = True) -> int:
     """Open one Zenoh session, run ``agents`` on it until ``stop``, close it. Returns 0.
 
     With ``local_links`` the links between agents of this process go in memory
-    (:mod:`tilenode.runtime.group`).
+    (:mod:`tilenode.runtime.group`); with ``host_links`` those to tiles of other processes
+    on this host go as datagrams between the two ports (:mod:`tilenode.runtime.hostlinks`,
+    when the session has a router), the others over Zenoh.
     """
-    from tilenode.runtime.group import group_transports
+    from tilenode.runtime.group import LocalRoutes, group_transports
+    from tilenode.runtime.hostlinks import HostLinkTransport, router_of
     from tilenode.runtime.zenoh_transport import ZenohTransport
     from tilenode.runtime.zsession import close_session, open_session
 
@@ -124,11 +127,17 @@ async def run_agents(agents: list[Agent], options: ZenohOptions, stop: asyncio.E
     if session is None:
         return 0
     transports: list[Transport] = [ZenohTransport(session, a.clock) for a in agents]
+    grouped = local_links and len(agents) > 1
+    indices = [a.config.index for a in agents]
+    router = router_of(session) if host_links else None
+    if router is not None:
+        inside = LocalRoutes(indices, options.prefix).ports if grouped else frozenset()
+        transports = [HostLinkTransport(t, i, options.prefix, router, skip=inside)
+                      for t, i in zip(transports, indices, strict=True)]
     network = ZenohTransport(session)
-    if local_links and len(agents) > 1:
+    if grouped:
         transports = group_transports(transports, [a.config.tile_id for a in agents],
-                                      [a.config.index for a in agents], options.prefix,
-                                      network=network)
+                                      indices, options.prefix, network=network)
     try:
         await drive(agents, transports, stop)
     finally:
