@@ -70,7 +70,7 @@ def test_a_neighbour_on_this_host_gets_each_link_message_once_and_none_leaves_th
         pa.put(b"a%d" % (n + 2))
     assert [m.payload for m in sb.drain()] == [b"a2", b"a3", b"a4", b"a5", b"a6"]
     assert seen == [b"a2", b"a3", b"a4", b"a5", b"a6"]
-    assert ta.counts()["E"].local == 6 and ta.counts()["E"].zenoh == 0
+    assert ta.counters["links_host"] == 6 and ta.counters["links_zenoh"] == 0
 
 
 def test_a_neighbour_not_on_this_host_is_reached_over_zenoh_then_locally_once_it_is(
@@ -83,7 +83,7 @@ def test_a_neighbour_not_on_this_host_is_reached_over_zenoh_then_locally_once_it
     far.publisher(B_W).put(b"from far")
     pa.put(b"1")
     assert heard == [b"1"] and [m.payload for m in sa.drain()] == [b"from far"]
-    assert ta.counts()["E"].zenoh == 1
+    assert ta.counters["links_zenoh"] == 1
     # B comes up on this host (the far one is gone): A tries locally again within RETRY puts
     far.close()
     tb = HostLinkTransport(hub.transport("b"), B, "dms", router)
@@ -92,7 +92,7 @@ def test_a_neighbour_not_on_this_host_is_reached_over_zenoh_then_locally_once_it
         for n in range(hostlinks.RETRY + 1):
             pa.put(b"%d" % n)
         assert [m.payload for m in sb.drain()] == [b"%d" % hostlinks.RETRY]
-        assert ta.counts()["E"].local == 1
+        assert ta.counters["links_host"] == 1
         # and A, having reached B here, stops listening over "Zenoh"
         sa.drain()
         assert hub.receivers(B_W) == set()
@@ -115,7 +115,7 @@ def test_only_the_facing_port_may_speak_on_a_port(pair) -> None:
         stranger.bind(b"\0dms-test-stranger-" + uuid.uuid4().hex.encode())
         stranger.sendto(b"fake pose", target)
         assert sa.drain() == []
-        assert ta.counts()["E"].stray == 2
+        assert ta.counters["links_stray"] == 2
     finally:
         stranger.close()
 
@@ -130,10 +130,9 @@ def test_another_array_on_this_host_is_not_a_neighbour(pair) -> None:
             sub = t.subscribe(Keys(prefix).facing(B, "W"))
             pa.put(b"p")
             assert sub.drain() == []
-            assert ta.counts()["E"].local == 0 and ta.counts()["E"].zenoh == n + 1
+            assert ta.counters["links_host"] == 0 and ta.counters["links_zenoh"] == n + 1
         finally:
             t.close()
-        ta.counts()["E"].zenoh = n + 1
         ta._ports["E"].refused_for = 0  # try locally at the next put
 
 
@@ -144,10 +143,10 @@ def test_a_port_that_is_not_read_keeps_what_fits_and_counts_the_rest(pair) -> No
     for n in range(30):
         pa.put(b"%d" % n)
     got = [int(m.payload) for m in sb.drain()]
-    counts = ta.counts()["E"]
+    counts = ta.counters
     # the kernel's queue took the first ones; the drain keeps the newest 4 of those, in order
     assert got == sorted(got) and len(got) == 4
-    assert counts.dropped == 30 - counts.local and counts.dropped > 0
+    assert counts["links_lost"] == 30 - counts["links_host"] and counts["links_lost"] > 0
     pa.put(b"fresh")
     assert [m.payload for m in sb.drain()] == [b"fresh"]
 
@@ -160,7 +159,7 @@ def test_a_taken_port_name_leaves_that_link_to_zenoh(pair) -> None:
         tb = HostLinkTransport(hub.transport("b"), B, "dms", router)
         try:
             sub = tb.subscribe(A_E)
-            assert "W" not in tb.counts()
+            assert tb._ports["W"] is None  # the name is taken
             hub.transport("a2").publisher(A_E).put(b"over zenoh")
             assert [m.payload for m in sub.drain()] == [b"over zenoh"]
         finally:
@@ -215,7 +214,16 @@ def test_tile_processes_on_one_host_link_port_to_port_and_observers_still_see_ev
         sub.undeclare()
         for key in (mon.keys.link((0, 0), "E"), mon.keys.link((1, 0), "W")):
             assert 70 < seen.get(key, 0) < 130, seen  # 100 Hz, 1 s
+        before_counts = {tid: mon.latest[tid]["counters"] for tid in range(1, 4)}
         time.sleep(1.0)
+        for tid in range(1, 4):  # in that second every link message went port to port
+            c, c0 = mon.latest[tid]["counters"], before_counts[tid]
+            if over_zenoh:
+                assert "links_host" not in c, c
+                continue
+            ports = 2 if tid == 2 else 1
+            assert 70 * ports < c["links_host"] - c0["links_host"] < 130 * ports, (c0, c)
+            assert c["links_zenoh"] == c0["links_zenoh"] and c["links_lost"] == 0, (c0, c)
         for tid in range(1, 4):  # past the ramp from rest onto the pattern
             n, err = in_phase(mon, tid, t0 + 1.0)
             assert n > 100 and err < 1e-6, (tid, n, err)

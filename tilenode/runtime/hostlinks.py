@@ -24,14 +24,18 @@ What a tile relies on stays as over Zenoh:
   Until the subscription is gone a message may come both ways; a drain that has the local
   one drops the Zenoh copies.
 * Only the facing port may speak on a port: a datagram from any other address is dropped
-  and counted (:attr:`PortCounts.stray`).
+  and counted (``links_stray``).
 * Per port, order as sent; a drain returns the newest ``capacity`` samples stamped with the
   transport's clock when drained, as Zenoh's polled subscriptions do. The kernel keeps
   10 datagrams a port (``net.unix.max_dgram_qlen``): a tile that does not drain for
-  10 ticks misses the newest beyond them (the sender counts them,
-  :attr:`PortCounts.dropped`), and the older shares it reads then carry their array time,
-  which the material guard allows for as it does for a late Zenoh sample.
+  10 ticks misses the newest beyond them (the sender counts them, ``links_lost``), and
+  the older shares it reads then carry their array time, which the material guard allows
+  for as it does for a late Zenoh sample.
 * Liveliness, the clock, patterns, commands, states and queries stay on Zenoh.
+
+The counters go into the tile's state (``counters``, :data:`COUNTERS`): link messages sent
+port to port (``links_host``), over Zenoh instead (``links_zenoh``), lost to a full port
+(``links_lost``), and datagrams dropped from a stranger (``links_stray``).
 
 With a Zenoh config file (where access control may rule who puts on link keys) or
 ``--links-over-zenoh``, every link goes over Zenoh: :func:`allowed`.
@@ -43,7 +47,6 @@ import hashlib
 import logging
 import socket
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 from tilenode.core.arrayspec import Index
@@ -57,6 +60,8 @@ log = logging.getLogger(__name__)
 RETRY = 25
 #: bytes: the largest datagram read (a link message is about 200)
 MAX_DATAGRAM = 65536
+#: the counters a HostLinkTransport keeps (in the dict it is given: the tile's stats)
+COUNTERS = ("links_host", "links_zenoh", "links_lost", "links_stray")
 
 
 def array_tag(router: str, prefix: str) -> str:
@@ -88,29 +93,16 @@ def router_of(session: Any) -> str | None:
     return ",".join(zids) or None
 
 
-@dataclass(slots=True)
-class PortCounts:
-    """What one port did: datagrams sent to its neighbour on this host, puts that went over
-    Zenoh instead, datagrams the neighbour's full queue refused (lost), and datagrams from
-    an address other than the facing port's (dropped)."""
-
-    local: int = 0
-    zenoh: int = 0
-    dropped: int = 0
-    stray: int = 0
-
-
 class _Port:
     """One link port: its socket, the facing port's name, and whether that neighbour was
     reached on this host at the last put (None: not tried yet)."""
 
     __slots__ = ("counts", "local", "peer", "refused_for", "sock")
 
-    def __init__(self, sock: socket.socket, peer: bytes) -> None:
-        self.sock, self.peer = sock, peer
+    def __init__(self, sock: socket.socket, peer: bytes, counts: dict[str, int]) -> None:
+        self.sock, self.peer, self.counts = sock, peer, counts
         self.local: bool | None = None
         self.refused_for = 0
-        self.counts = PortCounts()
 
 
 class _HostPub(Publisher):
@@ -126,21 +118,21 @@ class _HostPub(Publisher):
         port = self._port
         if port.refused_for:
             port.refused_for -= 1
-            port.counts.zenoh += 1
+            port.counts["links_zenoh"] += 1
             self._remote.put(payload)
             return
         try:
             port.sock.sendto(payload, port.peer)
         except BlockingIOError:  # its queue is full: the neighbour has not read for a while
-            port.counts.dropped += 1
+            port.counts["links_lost"] += 1
         except OSError:  # ECONNREFUSED: no such port on this host (or the socket is closed)
             port.local = False
             port.refused_for = RETRY
-            port.counts.zenoh += 1
+            port.counts["links_zenoh"] += 1
             self._remote.put(payload)
             return
         else:
-            port.counts.local += 1
+            port.counts["links_host"] += 1
         port.local = True
         if self._listened():
             self._remote.put(payload)
@@ -169,7 +161,7 @@ class _HostSub(Subscription):
                 if addr == peer:
                     got.append(data)
                 else:
-                    port.counts.stray += 1
+                    port.counts["links_stray"] += 1
         except BlockingIOError:
             pass
         except OSError:  # closed with the transport
@@ -199,11 +191,13 @@ class HostLinkTransport(Transport):
 
     ``index`` is the agent's grid index, ``router`` the Zenoh router's id
     (:func:`router_of`); ports whose key is in ``skip`` (links kept inside the process by
-    :mod:`tilenode.runtime.group`) are left to ``remote``. :meth:`close` closes the ports
-    and ``remote``."""
+    :mod:`tilenode.runtime.group`) are left to ``remote``. The :data:`COUNTERS` are kept
+    in ``counters`` (the agent's ``node.stats``, so that its state carries them; a dict of
+    its own by default). :meth:`close` closes the ports and ``remote``."""
 
     def __init__(self, remote: Transport, index: Index, prefix: str, router: str, *,
-                 skip: frozenset[str] = frozenset()) -> None:
+                 skip: frozenset[str] = frozenset(),
+                 counters: dict[str, int] | None = None) -> None:
         self.remote = remote
         self.clock = remote.clock
         self._index = (int(index[0]), int(index[1]))
@@ -214,6 +208,9 @@ class HostLinkTransport(Transport):
         self._facing = {k.facing(self._index, d): d for d in DIRECTIONS
                         if k.link(self._index, d) not in skip}
         self._ports: dict[str, _Port | None] = {}
+        self.counters = {} if counters is None else counters
+        for name in COUNTERS:
+            self.counters.setdefault(name, 0)
 
     def _port(self, d: str) -> _Port | None:
         """Port ``d``, bound on first use; None if its name is taken (another process holds
@@ -231,13 +228,10 @@ class HostLinkTransport(Transport):
             port = None
         else:
             sock.setblocking(False)
-            port = _Port(sock, port_name(self._tag, (i + di, j + dj), OPPOSITE[d]))
+            port = _Port(sock, port_name(self._tag, (i + di, j + dj), OPPOSITE[d]),
+                         self.counters)
         self._ports[d] = port
         return port
-
-    def counts(self) -> dict[str, PortCounts]:
-        """Direction → what that port did so far."""
-        return {d: p.counts for d, p in self._ports.items() if p is not None}
 
     def publisher(self, key: str, *, reliable: bool = False, express: bool = False,
                   ) -> Publisher:

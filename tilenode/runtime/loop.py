@@ -132,8 +132,9 @@ async def run_agents(agents: list[Agent], options: ZenohOptions, stop: asyncio.E
     router = router_of(session) if host_links else None
     if router is not None:
         inside = LocalRoutes(indices, options.prefix).ports if grouped else frozenset()
-        transports = [HostLinkTransport(t, i, options.prefix, router, skip=inside)
-                      for t, i in zip(transports, indices, strict=True)]
+        transports = [HostLinkTransport(t, a.config.index, options.prefix, router, skip=inside,
+                                        counters=a.node.stats)
+                      for t, a in zip(transports, agents, strict=True)]
     network = ZenohTransport(session)
     if grouped:
         transports = group_transports(transports, [a.config.tile_id for a in agents],
