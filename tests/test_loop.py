@@ -94,6 +94,40 @@ def test_a_groups_clusters_tick_in_one_wake_up_each() -> None:
     assert wakeups <= 7 * (ran_for / period + 1), (wakeups, ran_for)
 
 
+@pytest.mark.parametrize(("period", "passes_own"), [(0.01, False), (0.2, True)])
+def test_a_lone_agent_wakes_once_a_tick_and_the_event_loop_still_gets_its_passes(
+        monkeypatch: pytest.MonkeyPatch, period: float, passes_own: bool) -> None:
+    """At 100 Hz the event loop's pass rides on a tick's wake-up; at 5 Hz it wakes between
+    the ticks. Either way a stop set from the event loop is seen within a pass and a tick."""
+    sleeps = []
+    real_sleep = time.sleep
+    monkeypatch.setattr(loop.time, "sleep", lambda s: (sleeps.append(s), real_sleep(s)))
+    passes = []
+    agent = FakeAgent(period, 0.003)
+
+    async def main() -> float:
+        async def count() -> None:
+            while True:
+                passes.append(time.monotonic())
+                await asyncio.sleep(0)
+        task = asyncio.create_task(count())
+        try:
+            return await _run([agent], 0.6)
+        finally:
+            task.cancel()
+    ran_for = asyncio.run(main())
+    ticks = len(agent.ran)
+    assert ran_for < 0.6 + loop.YIELD_PERIOD + period + 0.3  # + a host stall
+    # the event loop ran about every YIELD_PERIOD s
+    gaps = [b - a for a, b in itertools.pairwise(passes)]
+    assert len(passes) >= 0.6 / (loop.YIELD_PERIOD + period) and \
+        sorted(gaps)[len(gaps) // 2] < loop.YIELD_PERIOD + period + 0.005, gaps
+    if passes_own:
+        assert len(sleeps) > ticks + 0.6 / (loop.YIELD_PERIOD + period) - 2, (len(sleeps), ticks)
+    else:
+        assert len(sleeps) <= ticks + 1, (len(sleeps), ticks)
+
+
 def test_a_dead_agent_is_withdrawn_and_the_others_carry_on() -> None:
     alive, dying = FakeAgent(0.01, 0.005), FakeAgent(0.01, 0.007, die_after=5)
     asyncio.run(_run([alive, dying], 0.3))

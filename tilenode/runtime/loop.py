@@ -5,7 +5,7 @@ third of what a wake-up through asyncio costs on these machines) until the earli
 deadline, then runs every tick that is due, earliest first. Nothing else waits on the
 event loop between ticks (the transport's threads fill the agents' inboxes, the serial
 backend has its own thread), so the loop gets one pass every :data:`YIELD_PERIOD` s, for
-signals: a stop is seen within that.
+signals, after the ticks of a wake-up: a stop is seen within that and a tick period.
 
 Agents of a group tick in clusters spread over the period
 (:func:`~tilenode.node.config.group_phases`; spread by tile id when none is given). Waking
@@ -80,14 +80,15 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
     next_yield = mono() + YIELD_PERIOD
     while heap and not stop.is_set():
         now = mono()
-        wait = min(heap[0][0], next_yield) - now
+        due = heap[0][0]
+        # the event loop's pass rides on the wake-up of a tick that falls within
+        # YIELD_PERIOD s of when it is due (a wake-up of its own costs a lone tile at 100 Hz
+        # a fifth of a wake-up a tick); ticks further apart than that get passes between them
+        wake = due if due <= next_yield + YIELD_PERIOD else next_yield
+        wait = wake - now
         if wait > 0:
-            time.sleep(max(wait, coalesce) if heap[0][0] < next_yield else wait)
+            time.sleep(max(wait, coalesce) if wake == due else wait)
             now = mono()
-        if now >= next_yield:
-            await asyncio.sleep(0)
-            next_yield = mono() + YIELD_PERIOD
-            continue
         while heap and heap[0][0] <= now:
             _, n, a, t = heapq.heappop(heap)
             if a.tick_due():
@@ -103,6 +104,9 @@ async def _ticks(live: list[tuple[Agent, Transport]], stop: asyncio.Event) -> No
             outbox.flush()
         if telemetry is not None and telemetry.due():
             telemetry.flush()
+        if mono() >= next_yield:  # after the ticks: a tick never waits for the event loop
+            await asyncio.sleep(0)
+            next_yield = mono() + YIELD_PERIOD
     for held in holds:
         held.flush()
     for a, _ in live:  # the ramp to rest puts at once
