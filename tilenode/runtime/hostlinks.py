@@ -43,8 +43,10 @@ With a Zenoh config file (where access control may rule who puts on link keys) o
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import logging
+import select
 import socket
 from collections.abc import Callable
 from typing import Any
@@ -97,12 +99,47 @@ class _Port:
     """One link port: its socket, the facing port's name, and whether that neighbour was
     reached on this host at the last put (None: not tried yet)."""
 
-    __slots__ = ("counts", "local", "peer", "refused_for", "sock")
+    __slots__ = ("counts", "inbox", "local", "peer", "refused_for", "sock")
 
     def __init__(self, sock: socket.socket, peer: bytes, counts: dict[str, int]) -> None:
         self.sock, self.peer, self.counts = sock, peer, counts
         self.local: bool | None = None
         self.refused_for = 0
+        #: what :meth:`_Reader.pull` read from the neighbour and no drain took yet
+        self.inbox: collections.deque[bytes] = collections.deque(maxlen=16)
+
+
+class _Reader:
+    """The ports of one transport, read together: one poll says which have datagrams
+    waiting (a read of an empty port raises, and building that exception costs several
+    times the poll), and each is read into its port's inbox until none has any."""
+
+    def __init__(self) -> None:
+        self._poll = select.poll()
+        self._ports: dict[int, _Port] = {}  # file descriptor → port
+
+    def add(self, port: _Port) -> None:
+        self._poll.register(port.sock, select.POLLIN)
+        self._ports[port.sock.fileno()] = port
+
+    def remove(self, fd: int) -> None:
+        if self._ports.pop(fd, None) is not None:
+            self._poll.unregister(fd)
+
+    def pull(self) -> None:
+        poll, ports = self._poll.poll, self._ports
+        while ready := poll(0):
+            for fd, _ in ready:
+                port = ports[fd]
+                try:
+                    data, addr = port.sock.recvfrom(MAX_DATAGRAM)
+                except OSError:  # closed, or an error the poll reported: never again
+                    self.remove(fd)
+                    continue
+                if addr == port.peer:
+                    port.inbox.append(data)
+                else:
+                    port.counts["links_stray"] += 1
 
 
 class _HostPub(Publisher):
@@ -145,27 +182,20 @@ class _HostSub(Subscription):
     """A polled facing port: datagrams from the neighbour on this host, or the Zenoh
     subscription while that neighbour is not reached locally."""
 
-    def __init__(self, port: _Port, key: str, clock: Callable[[], float], capacity: int,
-                 declare: Callable[[], Subscription]) -> None:
-        self._port, self._key, self._clock, self._capacity = port, key, clock, capacity
+    def __init__(self, port: _Port, reader: _Reader, key: str, clock: Callable[[], float],
+                 capacity: int, declare: Callable[[], Subscription]) -> None:
+        self._port, self._reader, self._key, self._clock = port, reader, key, clock
+        port.inbox = collections.deque(port.inbox, maxlen=capacity)
         self._declare = declare
         self._zenoh: Subscription | None = declare()
 
     def drain(self) -> list[Message]:
         port = self._port
-        sock, peer = port.sock, port.peer
-        got: list[bytes] = []
-        try:
-            while True:
-                data, addr = sock.recvfrom(MAX_DATAGRAM)
-                if addr == peer:
-                    got.append(data)
-                else:
-                    port.counts["links_stray"] += 1
-        except BlockingIOError:
-            pass
-        except OSError:  # closed with the transport
-            pass
+        inbox = port.inbox
+        if not inbox:  # the drain of another port this tick may have read this one's
+            self._reader.pull()
+        got = list(inbox)
+        inbox.clear()
         z = self._zenoh
         over_zenoh = z.drain() if z is not None else []
         if port.local:
@@ -176,7 +206,7 @@ class _HostSub(Subscription):
             self._zenoh = self._declare()
         if got:
             now, key = self._clock(), self._key
-            return [Message(key, p, now) for p in got[-self._capacity:]]
+            return [Message(key, p, now) for p in got]
         return over_zenoh
 
     def undeclare(self) -> None:
@@ -208,6 +238,7 @@ class HostLinkTransport(Transport):
         self._facing = {k.facing(self._index, d): d for d in DIRECTIONS
                         if k.link(self._index, d) not in skip}
         self._ports: dict[str, _Port | None] = {}
+        self._reader = _Reader()
         self.counters = {} if counters is None else counters
         for name in COUNTERS:
             self.counters.setdefault(name, 0)
@@ -230,6 +261,7 @@ class HostLinkTransport(Transport):
             sock.setblocking(False)
             port = _Port(sock, port_name(self._tag, (i + di, j + dj), OPPOSITE[d]),
                          self.counters)
+            self._reader.add(port)
         self._ports[d] = port
         return port
 
@@ -251,7 +283,7 @@ class HostLinkTransport(Transport):
         port = None if d is None else self._port(d)
         if port is None:
             return self.remote.subscribe(key_expr, sink, capacity=capacity)
-        return _HostSub(port, key_expr, self.clock, capacity,
+        return _HostSub(port, self._reader, key_expr, self.clock, capacity,
                         lambda: self.remote.subscribe(key_expr, capacity=capacity))
 
     def watch_alive(self, key_expr: str, sink: Sink, *, history: bool = True) -> Handle:
@@ -277,5 +309,6 @@ class HostLinkTransport(Transport):
         self.remote.close()
         for p in self._ports.values():
             if p is not None:
+                self._reader.remove(p.sock.fileno())
                 p.sock.close()
         self._ports = {d: None for d in self._ports}
