@@ -68,6 +68,25 @@ def in_phase(mon: Monitor, tid: int, since_t: float,
     return len(st), float(err[ok].max()) if ok.any() else 0.0
 
 
+def links_seen(mon: Monitor, seconds: float = 1.0) -> dict[str, int]:
+    """Link key → messages an observer on Zenoh received in ``seconds`` s, counted once the
+    publishers have had 0.5 s to learn that it listens."""
+    import zenoh
+
+    sub = mon.session.declare_subscriber(mon.keys.link_all, zenoh.handlers.RingChannel(10000))
+    try:
+        time.sleep(0.5)
+        while sub.try_recv() is not None:
+            pass
+        time.sleep(seconds)
+        seen: dict[str, int] = {}
+        while (sample := sub.try_recv()) is not None:
+            seen[str(sample.key_expr)] = seen.get(str(sample.key_expr), 0) + 1
+        return seen
+    finally:
+        sub.undeclare()
+
+
 def wait_quiet(seconds: float) -> None:
     time.sleep(seconds)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from faultkit import MOVING, all_active, first, in_phase, states
+from faultkit import MOVING, all_active, first, in_phase, links_seen, states
 
 from sim.monitor import Monitor
 from sim.spawn import ArrayProcesses, SpawnConfig
@@ -34,17 +34,7 @@ def test_grouped_agents_follow_the_pattern_and_change_version_together() -> None
             assert len(mon.latest[tid]["material"]) == (3 if tid in (2, 5) else 2)
         # an observer on Zenoh sees the links inside a group (mirrored while it listens)
         # as well as those between groups, at the tick rate
-        import zenoh
-
-        sub = mon.session.declare_subscriber("dms/link/**", zenoh.handlers.RingChannel(10000))
-        time.sleep(0.5)  # the publishers learn that someone listens
-        while sub.try_recv() is not None:
-            pass
-        time.sleep(1.0)
-        seen: dict[str, int] = {}
-        while (sample := sub.try_recv()) is not None:
-            seen[str(sample.key_expr)] = seen.get(str(sample.key_expr), 0) + 1
-        sub.undeclare()
+        seen = links_seen(mon)
         inside, across = mon.keys.link((0, 0), "E"), mon.keys.link((0, 0), "N")
         assert seen.get(inside, 0) > 50 and seen.get(across, 0) > 50, seen
     assert all(c == 0 for c in procs.stop().values())

@@ -186,8 +186,7 @@ def test_tile_processes_on_one_host_link_port_to_port_and_observers_still_see_ev
         over_zenoh: bool) -> None:
     import time
 
-    import zenoh
-    from faultkit import MOVING, all_active, in_phase
+    from faultkit import MOVING, all_active, in_phase, links_seen
 
     from sim.monitor import Monitor
     from sim.spawn import ArrayProcesses, SpawnConfig
@@ -203,15 +202,7 @@ def test_tile_processes_on_one_host_link_port_to_port_and_observers_still_see_ev
         ports = {"/".join(p.split("/")[-3:]) for p in _bound_ports() - before}
         assert ports == (set() if over_zenoh else {"0/0/E", "1/0/W", "1/0/E", "2/0/W"})
         t0 = max(s["t"] for s in mon.snapshot().values())
-        sub = mon.session.declare_subscriber("dms/link/**", zenoh.handlers.RingChannel(10000))
-        time.sleep(0.5)  # the publishers learn that someone listens
-        while sub.try_recv() is not None:
-            pass
-        time.sleep(1.0)
-        seen: dict[str, int] = {}
-        while (sample := sub.try_recv()) is not None:
-            seen[str(sample.key_expr)] = seen.get(str(sample.key_expr), 0) + 1
-        sub.undeclare()
+        seen = links_seen(mon)
         for key in (mon.keys.link((0, 0), "E"), mon.keys.link((1, 0), "W")):
             assert 70 < seen.get(key, 0) < 130, seen  # 100 Hz, 1 s
         before_counts = {tid: mon.latest[tid]["counters"] for tid in range(1, 4)}

@@ -40,7 +40,15 @@ from typing import Any
 
 from tilenode.core.arrayspec import Index
 from tilenode.runtime.memory import MemoryHub, MemorySubscription, MemoryTransport
-from tilenode.runtime.transport import Handle, Message, Publisher, Sink, Subscription, Transport
+from tilenode.runtime.transport import (
+    Handle,
+    Layer,
+    Message,
+    Publisher,
+    Sink,
+    Subscription,
+    Transport,
+)
 from tilenode.wire.keys import DIRECTIONS, Keys
 
 #: s within which agents of one process share a clock-sync query (a tile asks every 0.5 s)
@@ -183,7 +191,7 @@ class _Both(Handle):
             h.undeclare()
 
 
-class GroupTransport(Transport):
+class GroupTransport(Layer):
     """One grouped agent's transport: ``local`` (its participant on the process's hub) for
     the keys of ``routes``, ``remote`` (the network) for the rest. :meth:`close` closes
     both (``remote``'s opener still owns its session)."""
@@ -191,8 +199,8 @@ class GroupTransport(Transport):
     def __init__(self, remote: Transport, local: MemoryTransport, routes: LocalRoutes,
                  fanout: _Fanout | None = None, shared_queries: frozenset[str] = frozenset(),
                  ) -> None:
-        self.remote, self.local, self.routes = remote, local, routes
-        self.clock = remote.clock
+        super().__init__(remote)
+        self.local, self.routes = local, routes
         self._fanout = fanout
         # shared only on the network's own clock: a reply's receive stamp must be ours
         self._shared_queries = shared_queries if fanout is not None and \
@@ -205,9 +213,6 @@ class GroupTransport(Transport):
         if key not in self.routes.ports:
             return out
         return _LocalPub(self.local.publisher(key), out, self.remote.listened(out))
-
-    def put(self, key: str, payload: bytes, *, reliable: bool = True) -> None:
-        self.remote.put(key, payload, reliable=reliable)
 
     def subscribe(self, key_expr: str, sink: Sink | None = None, *,
                   capacity: int = 16) -> Subscription:
@@ -239,12 +244,6 @@ class GroupTransport(Transport):
             self._fanout.ask(key, sink, payload, timeout)  # type: ignore[union-attr]
             return
         self.remote.query(key, sink, payload, timeout=timeout)
-
-    def serve(self, key: str, handler: Callable[[bytes | None], bytes | None]) -> Handle:
-        return self.remote.serve(key, handler)
-
-    def listened(self, publisher: Publisher) -> Callable[[], bool]:
-        return self.remote.listened(publisher)
 
     def in_process(self, key: str) -> bool:
         return key in self.routes.ports

@@ -52,7 +52,7 @@ from collections.abc import Callable
 from typing import Any
 
 from tilenode.core.arrayspec import Index
-from tilenode.runtime.transport import Handle, Message, Publisher, Sink, Subscription, Transport
+from tilenode.runtime.transport import Layer, Message, Publisher, Sink, Subscription, Transport
 from tilenode.runtime.zconfig import ZenohOptions
 from tilenode.wire.keys import DIRECTIONS, OPPOSITE, Keys
 
@@ -215,7 +215,7 @@ class _HostSub(Subscription):
             self._zenoh = None
 
 
-class HostLinkTransport(Transport):
+class HostLinkTransport(Layer):
     """One agent's transport: its link ports to tiles on this host as datagrams, everything
     else (and the ports whose neighbour is elsewhere) on ``remote``.
 
@@ -228,8 +228,7 @@ class HostLinkTransport(Transport):
     def __init__(self, remote: Transport, index: Index, prefix: str, router: str, *,
                  skip: frozenset[str] = frozenset(),
                  counters: dict[str, int] | None = None) -> None:
-        self.remote = remote
-        self.clock = remote.clock
+        super().__init__(remote)
         self._index = (int(index[0]), int(index[1]))
         self._tag = array_tag(router, prefix)
         k = Keys(prefix)
@@ -274,9 +273,6 @@ class HostLinkTransport(Transport):
             return out
         return _HostPub(port, out, self.remote.listened(out))
 
-    def put(self, key: str, payload: bytes, *, reliable: bool = True) -> None:
-        self.remote.put(key, payload, reliable=reliable)
-
     def subscribe(self, key_expr: str, sink: Sink | None = None, *,
                   capacity: int = 16) -> Subscription:
         d = self._facing.get(key_expr) if sink is None else None
@@ -285,25 +281,6 @@ class HostLinkTransport(Transport):
             return self.remote.subscribe(key_expr, sink, capacity=capacity)
         return _HostSub(port, self._reader, key_expr, self.clock, capacity,
                         lambda: self.remote.subscribe(key_expr, capacity=capacity))
-
-    def watch_alive(self, key_expr: str, sink: Sink, *, history: bool = True) -> Handle:
-        return self.remote.watch_alive(key_expr, sink, history=history)
-
-    def token(self, key: str) -> Handle:
-        return self.remote.token(key)
-
-    def query(self, key: str, sink: Sink, payload: bytes | None = None, *,
-              timeout: float = 1.0) -> None:
-        self.remote.query(key, sink, payload, timeout=timeout)
-
-    def serve(self, key: str, handler: Callable[[bytes | None], bytes | None]) -> Handle:
-        return self.remote.serve(key, handler)
-
-    def listened(self, publisher: Publisher) -> Callable[[], bool]:
-        return self.remote.listened(publisher)
-
-    def in_process(self, key: str) -> bool:
-        return self.remote.in_process(key)
 
     def close(self) -> None:
         self.remote.close()

@@ -127,6 +127,50 @@ def _always() -> bool:
     return True
 
 
+class Layer(Transport):
+    """A transport in front of another (``remote``) that hands it everything it does not
+    change itself: the group's in-process links (:mod:`~tilenode.runtime.group`) and the
+    links between the processes of one host (:mod:`~tilenode.runtime.hostlinks`) are such
+    layers. :meth:`close` closes ``remote``."""
+
+    def __init__(self, remote: Transport) -> None:
+        self.remote = remote
+        self.clock = remote.clock
+
+    def publisher(self, key: str, *, reliable: bool = False, express: bool = False,
+                  ) -> Publisher:
+        return self.remote.publisher(key, reliable=reliable, express=express)
+
+    def put(self, key: str, payload: bytes, *, reliable: bool = True) -> None:
+        self.remote.put(key, payload, reliable=reliable)
+
+    def subscribe(self, key_expr: str, sink: Sink | None = None, *,
+                  capacity: int = 16) -> Subscription:
+        return self.remote.subscribe(key_expr, sink, capacity=capacity)
+
+    def watch_alive(self, key_expr: str, sink: Sink, *, history: bool = True) -> Handle:
+        return self.remote.watch_alive(key_expr, sink, history=history)
+
+    def token(self, key: str) -> Handle:
+        return self.remote.token(key)
+
+    def query(self, key: str, sink: Sink, payload: bytes | None = None, *,
+              timeout: float = 1.0) -> None:
+        self.remote.query(key, sink, payload, timeout=timeout)
+
+    def serve(self, key: str, handler: Callable[[bytes | None], bytes | None]) -> Handle:
+        return self.remote.serve(key, handler)
+
+    def listened(self, publisher: Publisher) -> Callable[[], bool]:
+        return self.remote.listened(publisher)
+
+    def in_process(self, key: str) -> bool:
+        return self.remote.in_process(key)
+
+    def close(self) -> None:
+        self.remote.close()
+
+
 class Inbox:
     """A bounded, thread-safe queue of :class:`Message`, drained once per tick.
 

@@ -97,6 +97,11 @@ class Keys:
         """Port ``direction`` of tile ``index``: what that tile says to its neighbour there."""
         return f"{self.prefix}/link/{index[0]}/{index[1]}/{direction}"
 
+    @property
+    def link_all(self) -> str:
+        """Every link port of the array (observers)."""
+        return f"{self.prefix}/link/*/*/*"
+
     def link_alive(self, index: tuple[int, int]) -> str:
         """Liveliness token of the tile at grid index ``index`` (neighbours watch it)."""
         return f"{self.prefix}/link/{index[0]}/{index[1]}/alive"
