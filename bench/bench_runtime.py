@@ -149,6 +149,7 @@ import sys
 from bench_idle import tick_cost, warm_bus
 rate, n = float(sys.argv[1]), int(sys.argv[2])
 bus = warm_bus(2)
+print("ready", flush=True)
 print(tick_cost(bus, 1.0 / rate, n, paced=True), tick_cost(bus, 0.0, 300))
 """
 
@@ -157,10 +158,17 @@ def reference_process(rate: float, seconds: float) -> subprocess.Popen:
     """Two tiles in memory (``sim.virtual``) ticking at ``rate`` Hz alongside the array: what
     the same tick costs on this host at this moment, after a period asleep and run straight
     (the host's idle penalty, :mod:`bench_idle`, moves from run to run). Always this
-    checkout's code, also with ``--code``, so that two codes compared share one yardstick."""
+    checkout's code, also with ``--code``, so that two codes compared share one yardstick.
+
+    Returns once the process has started and warmed up (about a second of a core, which
+    would otherwise fall in the measured window and make the tiles late); its paced ticks
+    then run for ``seconds`` s, and the straight ones after them."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(BENCH), str(BENCH.parent)])}
-    return subprocess.Popen([sys.executable, "-c", _REFERENCE, str(rate), str(int(rate * seconds))],
+    proc = subprocess.Popen([sys.executable, "-c", _REFERENCE, str(rate), str(int(rate * seconds))],
                             stdout=subprocess.PIPE, text=True, env=env)
+    assert proc.stdout is not None
+    proc.stdout.readline()  # "ready" (or "" if it failed: its figures come out as nan)
+    return proc
 
 
 def reference_cost(proc: subprocess.Popen) -> tuple[float, float]:
@@ -210,6 +218,8 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
             assert mon.wait_for(lambda m: len(m.latest) == n and all(
                 s["mode"] == "active" for s in m.latest.values()), 120), {
                 t: (s["mode"], s["reason"]) for t, s in mon.snapshot().items()}
+            # the reference warms up before the window (and the tiles settle meanwhile)
+            reference = reference_process(rate, duration + 3.0)
             time.sleep(2.0)
             mon.clear_history()  # the warm-up (undecoded: decoding is left for after the run)
             pids = {p.pid for p in procs.agents.values()}
@@ -217,11 +227,10 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
             cpu0 = {pid: cpu_seconds(pid) for pid in pids}
             threads0 = {pid: thread_counts(pid) for pid in pids}
             coord0 = cpu_seconds(coord) if coord else 0.0
+            floor = floor_process(rate, duration)
             probe0 = probe.read(probe_dir) if probe_dir else {}
             m0 = machine_cpu()
             w0 = time.monotonic()
-            floor = floor_process(rate, duration)
-            reference = reference_process(rate, duration)
             time.sleep(duration / 2)
             v0 = max(s["version"] for s in mon.snapshot().values())
             t_put = time.monotonic()
