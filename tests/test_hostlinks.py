@@ -120,6 +120,31 @@ def test_only_the_facing_port_may_speak_on_a_port(pair) -> None:
         stranger.close()
 
 
+def test_a_flood_on_a_port_does_not_hold_up_the_drain(pair, monkeypatch) -> None:
+    _, ta, _, _, router = pair
+    _, sa = _wire(ta, A_E, B_W)
+    flooder = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    flooder.setblocking(False)
+    target = port_name(array_tag(router, "dms"), A, "E")
+    sent = [0]
+    real_poll = ta._reader._poll.poll
+
+    def refilled(timeout: int) -> list:  # the flooder keeps the queue full between reads
+        try:
+            flooder.sendto(b"junk", target)
+            sent[0] += 1
+        except BlockingIOError:
+            pass
+        return real_poll(timeout)
+    monkeypatch.setattr(ta._reader, "_poll", type("P", (), {"poll": staticmethod(refilled),
+                                                            "unregister": lambda s, fd: None})())
+    try:
+        assert sa.drain() == []
+        assert sent[0] <= hostlinks.MAX_ROUNDS + 1 and ta.counters["links_stray"] >= 1
+    finally:
+        flooder.close()
+
+
 def test_another_array_on_this_host_is_not_a_neighbour(pair) -> None:
     _, ta, _, _, router = pair
     pa, _ = _wire(ta, A_E, B_W)

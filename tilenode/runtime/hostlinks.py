@@ -62,6 +62,8 @@ log = logging.getLogger(__name__)
 RETRY = 25
 #: bytes: the largest datagram read (a link message is about 200)
 MAX_DATAGRAM = 65536
+#: rounds of one poll and a datagram from each ready port, at most, in one read of the ports
+MAX_ROUNDS = 32
 #: the counters a HostLinkTransport keeps (in the dict it is given: the tile's stats)
 COUNTERS = ("links_host", "links_zenoh", "links_lost", "links_stray")
 
@@ -128,7 +130,12 @@ class _Reader:
 
     def pull(self) -> None:
         poll, ports = self._poll.poll, self._ports
-        while ready := poll(0):
+        # rounds bounded: a local process flooding a port must not hold up the tick (the
+        # kernel keeps 10 datagrams a port; what waits longer is read at the next tick)
+        for _ in range(MAX_ROUNDS):
+            ready = poll(0)
+            if not ready:
+                return
             for fd, _ in ready:
                 port = ports[fd]
                 try:
