@@ -193,8 +193,11 @@ def test_a_taken_port_name_leaves_that_link_to_zenoh(pair) -> None:
         squatter.close()
 
 
-def test_links_stay_on_zenoh_with_a_config_file_or_when_asked() -> None:
+def test_links_stay_on_zenoh_with_a_config_file_or_when_asked(monkeypatch) -> None:
     assert allowed(ZenohOptions())
+    monkeypatch.setattr(hostlinks.sys, "platform", "darwin")  # no abstract sockets there
+    assert not allowed(ZenohOptions())
+    monkeypatch.undo()
     assert not allowed(ZenohOptions(), links_over_zenoh=True)
     assert not allowed(ZenohOptions(config_file="operator.json5"))
 

@@ -48,6 +48,7 @@ import hashlib
 import logging
 import select
 import socket
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -80,10 +81,12 @@ def port_name(tag: str, index: Index, direction: str) -> bytes:
 
 
 def allowed(options: ZenohOptions, links_over_zenoh: bool = False) -> bool:
-    """Whether a process may link to tiles on its host directly: not with
-    ``--links-over-zenoh``, nor with a Zenoh config file (access control there may rule who
-    puts on link keys, and a local socket would bypass it)."""
-    return not links_over_zenoh and options.config_file is None
+    """Whether a process may link to tiles on its host directly: on Linux (the abstract
+    socket namespace), not with ``--links-over-zenoh``, nor with a Zenoh config file
+    (access control there may rule who puts on link keys, and a local socket would bypass
+    it)."""
+    return sys.platform.startswith("linux") and not links_over_zenoh and \
+        options.config_file is None
 
 
 def router_of(session: Any) -> str | None:
