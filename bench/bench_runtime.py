@@ -212,6 +212,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
         procs.start()
     finally:
         os.chdir(here)
+    reference = floor = None
     try:
         with Monitor(procs.endpoint, history=1_000_000) as mon:
             n = len(procs.tiles)
@@ -251,6 +252,10 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
             floor_cpu, floor_late = floor_lateness(floor)
             ref_cold, ref_warm = reference_cost(reference)
     finally:
+        for side in (reference, floor):  # still running only when the run failed
+            if side is not None and side.poll() is None:
+                side.kill()
+                side.wait()
         codes = procs.stop()
         if probe_dir:
             shutil.rmtree(probe_dir, ignore_errors=True)
