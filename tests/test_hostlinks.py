@@ -230,18 +230,19 @@ def test_tile_processes_on_one_host_link_port_to_port_and_observers_still_see_ev
         ports = {"/".join(p.split("/")[-3:]) for p in _bound_ports() - before}
         assert ports == (set() if over_zenoh else {"0/0/E", "1/0/W", "1/0/E", "2/0/W"})
         t0 = max(s["t"] for s in mon.snapshot().values())
-        seen = links_seen(mon)
+        # 100 Hz over 2 s: 70-130 Hz on average, also with a host stall of 0.3 s in them
+        seen = links_seen(mon, 2.0)
         for key in (mon.keys.link((0, 0), "E"), mon.keys.link((1, 0), "W")):
-            assert 70 < seen.get(key, 0) < 130, seen  # 100 Hz, 1 s
+            assert 140 < seen.get(key, 0) < 260, seen
         before_counts = {tid: mon.latest[tid]["counters"] for tid in range(1, 4)}
-        time.sleep(1.0)
-        for tid in range(1, 4):  # in that second every link message went port to port
+        time.sleep(2.0)
+        for tid in range(1, 4):  # in those 2 s every link message went port to port
             c, c0 = mon.latest[tid]["counters"], before_counts[tid]
             if over_zenoh:
                 assert "links_host" not in c, c
                 continue
             ports = 2 if tid == 2 else 1
-            assert 70 * ports < c["links_host"] - c0["links_host"] < 130 * ports, (c0, c)
+            assert 140 * ports < c["links_host"] - c0["links_host"] < 260 * ports, (c0, c)
             assert c["links_zenoh"] == c0["links_zenoh"] and c["links_lost"] == 0, (c0, c)
         for tid in range(1, 4):  # past the ramp from rest onto the pattern
             n, err = in_phase(mon, tid, t0 + 1.0)
