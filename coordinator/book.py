@@ -55,9 +55,13 @@ class PatternBook:
         self.rows_hint = rows_hint
         self.active: Versioned | None = None
         self._planned: dict[tuple[str, float], float] = {}
+        self._links: dict[float, list[analysis.Link]] = {}
 
     def links(self, delta: float) -> list[analysis.Link]:
-        """Links to validate: the array's, or a row of ``rows_hint`` tiles along Δ."""
+        """Links to validate: the array's, or a row of ``rows_hint`` tiles along Δ (cached
+        per Δ: the array does not change)."""
+        if delta in self._links:
+            return self._links[delta]
         links = self.array.links(delta) if self.array.tiles else []
         if not links:
             links = analysis.chain_links(self.array.spacing, self.rows_hint, delta,
@@ -66,7 +70,10 @@ class PatternBook:
         unique: dict[tuple, analysis.Link] = {}
         for ln in links:
             unique.setdefault((ln.k_a, ln.k_b, ln.offset, ln.material), ln)
-        return list(unique.values())
+        if len(self._links) >= 64:
+            self._links.clear()
+        self._links[delta] = list(unique.values())
+        return self._links[delta]
 
     def planned_phi(self, preset: str, delta: float = 0.0) -> float:
         """φ_max (rad) the planner allows for preset A/B on this array, ``margin`` mm of α

@@ -32,6 +32,8 @@ import tomllib
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from tilenode.analysis.planner import Link, check_material, check_spacing
 from tilenode.core.patterns import phase_index
 from tilenode.errors import ParamError
@@ -67,7 +69,10 @@ class ArraySpec:
 
     def links_of(self, index: Index, known_only: bool = False) -> dict[str, LinkSpec]:
         """The tile's links by direction. With ``known_only``, only to tiles in the spec."""
-        present = set(self.tiles.values())
+        return self._links_of(index, set(self.tiles.values()), known_only)
+
+    def _links_of(self, index: Index, present: set[Index], known_only: bool
+                  ) -> dict[str, LinkSpec]:
         out: dict[str, LinkSpec] = {}
         for d, (di, dj) in DIRECTIONS.items():
             nb = (index[0] + di, index[1] + dj)
@@ -79,16 +84,16 @@ class ArraySpec:
 
     def links(self, delta: float) -> list[Link]:
         """Every link of the array (each once) as analysis links for travel direction Δ."""
-        present = sorted(set(self.tiles.values()))
-        out = []
-        for a in present:
-            for d in ("E", "N"):
-                spec = self.links_of(a, known_only=True).get(d)
-                if spec is None:
-                    continue
-                out.append(Link(float(phase_index(a, delta)), float(phase_index(spec.neighbour,
-                                delta)), spec.offset, spec.material, f"{list(a)}{d}"))
-        return out
+        present = set(self.tiles.values())
+        ends: list[tuple[Index, Index, LinkSpec, str]] = []
+        for a in sorted(present):
+            mine = self._links_of(a, present, True)
+            ends += [(a, mine[d].neighbour, mine[d], d) for d in ("E", "N") if d in mine]
+        if not ends:
+            return []
+        ks = phase_index(np.array([(a, b) for a, b, _, _ in ends], float), delta)
+        return [Link(float(ka), float(kb), spec.offset, spec.material, f"{list(a)}{d}")
+                for (a, _, spec, d), (ka, kb) in zip(ends, np.atleast_2d(ks), strict=True)]
 
     def id_of(self, index: Index) -> int | None:
         for tid, idx in self.tiles.items():
