@@ -176,6 +176,7 @@ narrow = TileGeometry(theta_min=0.2, theta_max=1.0, plate_height=12.0)
 
 @settings(max_examples=300, deadline=None)
 @given(theta3, st.sampled_from([TileGeometry(), narrow]))
+@example((0.0, 0.0, 2.077945657880443e-08), TileGeometry())  # φ rounds to 0, tilt does not
 def test_forward_agrees(th, geometry) -> None:
     got = ref.forward(th, geometry)
     assert type(got) is tuple

@@ -81,8 +81,11 @@ def forward(theta: ArrayLike, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Arra
     out[..., 2] = 2.0 * (nx * j0[..., 0] + ny * j0[..., 1] + nz * j0[..., 2])
     out[..., 1] = 2.0 * np.arccos(np.clip(nz, -1.0, 1.0))
     delta, tilt = np.arctan2(ny, nx), np.hypot(nx, ny)
-    out[..., 0] = np.where(tilt > ref.LEVEL_EPS, np.where(delta <= -_PI, _PI, delta),
-                           np.where(tilt <= ref.LEVEL_EPS, 0.0, np.nan))  # NaN: legs unknown
+    # a tilt above LEVEL_EPS whose φ rounds to 0 is level too: δ = 0, as forward gives it
+    level = (tilt <= ref.LEVEL_EPS) | (out[..., 1] == 0.0)
+    out[..., 0] = np.where(~level & (tilt > ref.LEVEL_EPS),
+                           np.where(delta <= -_PI, _PI, delta),
+                           np.where(level, 0.0, np.nan))  # NaN: legs unknown
     return out
 
 

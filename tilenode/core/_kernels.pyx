@@ -201,7 +201,7 @@ def forward(theta, geometry=DEFAULT_GEOMETRY):
     cdef double c = nz if nz < 1.0 else 1.0
     cdef double phi = 2.0 * acos(c if c > -1.0 else -1.0)
     cdef double delta
-    if sqrt(nx * nx + ny * ny) > LEVEL_EPS:
+    if phi > 0.0 and sqrt(nx * nx + ny * ny) > LEVEL_EPS:
         delta = atan2(ny, nx)
         if delta <= -PI:
             delta = PI

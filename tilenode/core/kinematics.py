@@ -138,7 +138,8 @@ def forward(theta: Triple, geometry: TileGeometry = DEFAULT_GEOMETRY) -> Pose:
     # max(−1, min(1, nz)) as conditionals (the same value, NaN included): builtins cost more
     c = nz if nz < 1.0 else 1.0
     phi = 2.0 * math.acos(c if c > -1.0 else -1.0)
-    if math.sqrt(nx * nx + ny * ny) > LEVEL_EPS:
+    # φ can round to 0 with a tilt still above LEVEL_EPS: level, so δ = 0 (canonical)
+    if phi > 0.0 and math.sqrt(nx * nx + ny * ny) > LEVEL_EPS:
         delta = math.atan2(ny, nx)
         if delta <= -math.pi:
             delta = math.pi
