@@ -32,6 +32,7 @@ from coordinator.book import PatternBook
 from coordinator.node import CoordinatorNode, CoordinatorSettings, Put
 from tilenode.analysis import kinematics as kin
 from tilenode.core.arrayspec import ArraySpec
+from tilenode.core.kinematics import Legs
 from tilenode.hardware.backends.base import LegState
 from tilenode.hardware.backends.sim import SimBackend
 from tilenode.hardware.motor import MotorConfig
@@ -81,7 +82,7 @@ class RecordingBackend(SimBackend):
             return state
         return LegState(state.theta, state.speed, False, (self.fault,))
 
-    def command(self, theta: Any) -> np.ndarray:
+    def command(self, theta: Any) -> Legs:
         self.sent = np.array(theta, float)
         self.commanded = True
         return super().command(theta)

@@ -97,15 +97,16 @@ async def harness(request, tmp_path):
 async def test_read_returns_a_well_formed_state(harness):
     s = harness.backend.read()
     assert isinstance(s, LegState) and s.connected
-    assert s.theta.shape == (3,) and s.speed.shape == (3,)
-    assert np.all(np.isfinite(s.theta)) and np.all(s.theta >= G.theta_min - 1e-6)
+    for legs in (s.theta, s.speed):  # plain floats across the interface, every backend
+        assert type(legs) is tuple and len(legs) == 3 and all(type(x) is float for x in legs)
+    assert np.all(np.isfinite(s.theta)) and min(s.theta) >= G.theta_min - 1e-6
     assert isinstance(s.faults, tuple) and isinstance(s.counters, dict)
 
 
 async def test_beyond_limit_setpoints_never_reach_the_motors(harness):
     b = harness.backend
     sent = b.command([-0.5, 0.6, 5.0])
-    assert np.allclose(sent, [G.theta_min, 0.6, G.theta_max])
+    assert sent == (G.theta_min, 0.6, G.theta_max)
     await harness.run(0.8, [-0.5, 0.6, 5.0])
     m = harness.motors
     assert np.allclose(m.target, sent, atol=1e-6)  # float32 on the wire
@@ -133,9 +134,9 @@ async def test_hold_stops_motion_and_stays(harness):
     await harness.run(0.3)
     first = b.read()
     assert np.abs(first.speed).max() < STOPPED
-    assert np.all(first.theta < 1.1)  # stopped well short of the target
+    assert max(first.theta) < 1.1  # stopped well short of the target
     await harness.run(0.2)
-    assert np.abs(b.read().theta - first.theta).max() < 3e-3
+    assert np.abs(np.subtract(b.read().theta, first.theta)).max() < 3e-3
 
 
 async def test_close_twice_is_safe(harness):
@@ -145,12 +146,13 @@ async def test_close_twice_is_safe(harness):
 
 def test_sim_command_of_plain_floats_is_the_array_path() -> None:
     """Tuples and lists of three floats take a shortcut through Backend.command: the same
-    clamp, the same float64 array back, and NaN or ±inf anywhere is refused with the same
+    clamp, the same plain floats back, and NaN or ±inf anywhere is refused with the same
     ParamError before anything reaches the model."""
     fast, slow = SimBackend(), SimBackend()
     for theta in ((-0.5, 0.6, 5.0), [0.1, 0.2, 0.3], (G.theta_max, G.theta_min, 0.7)):
         sent = fast.command(theta)
-        assert sent.dtype == np.float64 and sent.tolist() == slow.command(np.array(theta)).tolist()
+        assert type(sent) is tuple and all(type(x) is float for x in sent)
+        assert sent == slow.command(np.array(theta))
         assert fast.model.target.tolist() == slow.model.target.tolist()
     before = fast.model.target.tolist()
     for bad in (math.nan, math.inf, -math.inf):
@@ -169,7 +171,7 @@ def test_sim_command_of_plain_floats_is_the_array_path() -> None:
 def test_legstate_of_is_the_constructor() -> None:
     """LegState.of (the simulated read's shortcut) gives the fields __init__ gives, in the
     same order, with fresh counters, and is as frozen."""
-    th, sp = np.zeros(3), np.ones(3)
+    th, sp = (0.0, 0.0, 0.0), (1.0, 1.0, 1.0)
     fast = LegState.of(th, sp, False, ("watchdog",))
     slow = LegState(th, sp, False, ("watchdog",))
     assert list(vars(fast)) == list(vars(slow)) == [f.name for f in dataclasses.fields(LegState)]

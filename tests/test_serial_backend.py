@@ -121,7 +121,7 @@ async def test_watchdog_stops_the_motors_when_the_host_goes_silent(tmp_path):
                 break
             await asyncio.sleep(0.005)
         assert "watchdog" in s.faults and np.abs(s.speed).max() < STOPPED
-        assert np.all(s.theta < 1.19)  # stopped short of the target
+        assert max(s.theta) < 1.19  # stopped short of the target
 
 
 async def test_forwarding_to_a_neighbour_tile(tmp_path):

@@ -20,6 +20,7 @@ beyond the acceleration clamp.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from tilenode.core.compiled import kernels
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.core.kinematics import Legs
 from tilenode.hardware.motor_linear import ABS_SLACK, REL_SLACK, linear_pd
 from tilenode.hardware.motor_substep import pd_substeps, substeps_of
 
@@ -137,14 +139,15 @@ class MotorModel:
         """Copies of the leg angles (rad) and speeds (rad/s) as plain floats."""
         return list(self._th), list(self._sp)
 
-    def snapshot(self) -> tuple[Array, Array, bool]:
-        """New (writable) arrays of the leg angles (rad) and speeds (rad/s), shape (3,),
-        and :attr:`watchdog_tripped`."""
-        return np.array(self._th), np.array(self._sp), self.watchdog_tripped
+    def snapshot(self) -> tuple[Legs, Legs, bool]:
+        """The leg angles (rad) and speeds (rad/s) as plain floats, and
+        :attr:`watchdog_tripped`."""
+        th, sp = self._th, self._sp
+        return (th[0], th[1], th[2]), (sp[0], sp[1], sp[2]), self.watchdog_tripped
 
-    def set_target_legs(self, theta: list[float]) -> None:
+    def set_target_legs(self, theta: Sequence[float]) -> None:
         """:meth:`set_target` of three plain floats (rad), e.g. a backend's checked command;
-        the list is copied."""
+        they are copied."""
         a, b, c = theta
         self._aim([float(a), float(b), float(c)])
 

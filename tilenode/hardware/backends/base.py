@@ -7,6 +7,10 @@ and safety checks itself and talks to the backend in leg angles only:
   clamps them to the leg limits and refuses non-finite values before any
   backend sees them, so no backend can command a leg beyond its limits.
 * :meth:`Backend.read` returns the latest :class:`LegState` without blocking.
+
+Leg angles cross this interface as plain floats (:data:`~tilenode.core.kinematics.Legs`,
+three Python floats): the node computes in floats, and a numpy array made and unmade
+every tick cost a lone tile process a tenth of its tick.
 * :meth:`Backend.hold` ramps the motors to a stop and keeps them there.
 
 Backends implement the private hooks ``_open``, ``_close``, ``_command``,
@@ -24,9 +28,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.core.kinematics import Legs
 from tilenode.errors import ParamError
 
 Array = NDArray[np.float64]
+#: Three NaN leg angles: a state with no measurement (before the first, or unreachable).
+NAN3: Legs = (math.nan, math.nan, math.nan)
+ZERO3: Legs = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -34,21 +42,21 @@ class LegState:
     """Measured state of the three legs.
 
     Attributes:
-        theta: measured leg angles (rad), shape (3,).
-        speed: measured leg speeds (rad/s), shape (3,).
+        theta: measured leg angles (rad), three Python floats (NaN: not measured).
+        speed: measured leg speeds (rad/s), three Python floats.
         connected: False while the device is unreachable.
         faults: active fault names (e.g. ``"unplugged"``, ``"watchdog"``).
         counters: diagnostic counters (e.g. ``crc_errors``, ``seq_gaps``, ``timeouts``).
     """
 
-    theta: Array
-    speed: Array
+    theta: Legs
+    speed: Legs
     connected: bool = True
     faults: tuple[str, ...] = ()
     counters: dict[str, int] = field(default_factory=dict)
 
     @classmethod
-    def of(cls, theta: Array, speed: Array, connected: bool = True,
+    def of(cls, theta: Legs, speed: Legs, connected: bool = True,
            faults: tuple[str, ...] = ()) -> LegState:
         """``LegState(theta, speed, connected, faults)`` with fresh empty counters, equal
         to it, for the per-tick read: the frozen ``__init__`` sets each field through
@@ -79,8 +87,10 @@ class Backend(abc.ABC):
         """Stop and release the device. Safe to call twice."""
         await self._close()
 
-    def command(self, theta: ArrayLike) -> Array:
-        """Send leg-angle setpoints (rad, shape (3,)); returns what was sent after clamping."""
+    def command(self, theta: ArrayLike) -> Legs:
+        """Send leg-angle setpoints (rad, three numbers); returns what was sent after
+        clamping, as plain floats. Non-finite angles raise :class:`ParamError` and send
+        nothing."""
         if (type(theta) is tuple or type(theta) is list) and len(theta) == 3:
             a, b, c = theta
             # only exact floats: anything else takes numpy's conversion below
@@ -92,20 +102,15 @@ class Backend(abc.ABC):
         a, b, c = th.tolist()
         return self._command_floats(a, b, c)
 
-    def _command_floats(self, a: float, b: float, c: float) -> Array:
+    def _command_floats(self, a: float, b: float, c: float) -> Legs:
         """:meth:`command` of three plain floats (rad): refused unless finite, clamped."""
         # plain floats: numpy's isfinite costs more than the rest of the command
         if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             raise ParamError("theta", [a, b, c], "three finite leg angles in rad")
-        legs = self.geometry.clamp_legs([a, b, c])
-        th = np.array(legs)
-        self._command_legs(th, legs)
-        return th
-
-    def _command_legs(self, theta: Array, legs: list[float]) -> None:
-        """Hook for a checked, clamped command: ``theta`` (rad, shape (3,)) and the same
-        angles as plain floats ``legs`` (not to be kept: copy). Default: :meth:`_command`."""
-        self._command(theta)
+        x, y, z = self.geometry.clamp_legs([a, b, c])
+        legs = (x, y, z)
+        self._command(legs)
+        return legs
 
     def hold(self) -> None:
         """Ramp the motors to a stop and hold."""
@@ -125,7 +130,8 @@ class Backend(abc.ABC):
     async def _close(self) -> None: ...
 
     @abc.abstractmethod
-    def _command(self, theta: Array) -> None: ...
+    def _command(self, theta: Legs) -> None:
+        """Send a checked, clamped setpoint (rad, plain floats)."""
 
     @abc.abstractmethod
     def _hold(self) -> None: ...

@@ -27,11 +27,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.core.kinematics import Legs
 from tilenode.errors import ParamError
-from tilenode.hardware.backends.base import Array, Backend, LegState
+from tilenode.hardware.backends.base import NAN3, Backend, LegState
 from tilenode.hardware.backends.serial_link import SerialLink
 from tilenode.hardware.backends.serial_util import find_port, parse_vid_pid
 from tilenode.hardware.serialproto import (
@@ -129,9 +128,9 @@ class SerialBackend(Backend):
                     await asyncio.sleep(0.005)
             link.join()
 
-    def _command(self, theta: Array) -> None:
+    def _command(self, theta: Legs) -> None:
         if self._link is not None:
-            self._link.put(SetLegs((float(theta[0]), float(theta[1]), float(theta[2]))))
+            self._link.put(SetLegs(theta))
 
     def _hold(self) -> None:
         if self._link is not None:
@@ -139,8 +138,7 @@ class SerialBackend(Backend):
 
     def _read(self) -> LegState:
         if self._link is None:
-            nan = np.full(3, np.nan)
-            return LegState(nan, nan.copy(), False, ("closed",), {})
+            return LegState(NAN3, NAN3, False, ("closed",), {})
         return self._link.snapshot()
 
     async def wait_connected(self, timeout: float) -> bool:

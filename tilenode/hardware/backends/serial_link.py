@@ -19,10 +19,9 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from typing import Any
 
-import numpy as np
 import serial
 
-from tilenode.hardware.backends.base import LegState
+from tilenode.hardware.backends.base import NAN3, LegState
 from tilenode.hardware.backends.serial_util import LinkLost, backoff_delay, fault_of
 from tilenode.hardware.serialproto import (
     FWD_REPLY,
@@ -45,7 +44,6 @@ from tilenode.hardware.serialproto import (
 )
 
 log = logging.getLogger(__name__)
-NAN3 = (math.nan, math.nan, math.nan)
 
 
 class SerialLink(threading.Thread):
@@ -131,7 +129,9 @@ class SerialLink(threading.Thread):
             counters = dict(self.counters)
             counters.update(self._decoder_counts())
             counters.update(self.tracker.counters())
-            return LegState(np.array(self.theta, float), np.array(self.speed, float),
+            th, sp = self.theta, self.speed
+            return LegState((float(th[0]), float(th[1]), float(th[2])),
+                            (float(sp[0]), float(sp[1]), float(sp[2])),
                             self.connected, faults, counters)
 
     def _decoder_counts(self) -> dict[str, int]:

@@ -12,7 +12,8 @@ from collections.abc import Callable
 from numpy.typing import ArrayLike
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.hardware.backends.base import Array, Backend, LegState
+from tilenode.core.kinematics import Legs
+from tilenode.hardware.backends.base import Backend, LegState
 from tilenode.hardware.motor import MotorConfig, MotorModel
 
 
@@ -49,16 +50,9 @@ class SimBackend(Backend):
     async def _close(self) -> None:
         self.model.hold()
 
-    def _command(self, theta: Array) -> None:
+    def _command(self, theta: Legs) -> None:
         self._sync()
-        self.model.set_target(theta)
-
-    def _command_legs(self, theta: Array, legs: list[float]) -> None:
-        """:meth:`_command` of a checked command, from its plain floats (rad) instead of
-        the array (the model would convert it back); a subclass overriding
-        :meth:`_command` overrides this too."""
-        self._sync()
-        self.model.set_target_legs(legs)
+        self.model.set_target_legs(theta)
 
     def _hold(self) -> None:
         self._sync()

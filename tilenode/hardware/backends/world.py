@@ -24,17 +24,15 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
+from tilenode.core.kinematics import Legs
 from tilenode.errors import ParamError
-from tilenode.hardware.backends.base import Array, Backend, LegState
+from tilenode.hardware.backends.base import NAN3, ZERO3, Backend, LegState
 from tilenode.runtime.transport import Message, Publisher, Transport
 from tilenode.wire.keys import Keys
 from tilenode.wire.messages import WorldCommand, WorldLegs, decode, encode
 
 log = logging.getLogger(__name__)
-_NAN3 = np.full(3, math.nan)
 
 
 class WorldBackend(Backend):
@@ -125,8 +123,8 @@ class WorldBackend(Backend):
         if self._pub is not None:
             self._pub.put(encode(cmd))
 
-    def _command(self, theta: Array) -> None:
-        self._put(WorldCommand(theta=[float(x) for x in theta]))
+    def _command(self, theta: Legs) -> None:
+        self._put(WorldCommand(theta=list(theta)))
 
     def _hold(self) -> None:
         self._put(WorldCommand(hold=True))
@@ -135,7 +133,7 @@ class WorldBackend(Backend):
         latest = self._latest
         now = self.clock()
         if latest is None:
-            return LegState(_NAN3.copy(), np.zeros(3), False, ("no world",), dict(self.counters))
+            return LegState(NAN3, ZERO3, False, ("no world",), dict(self.counters))
         payload, received = latest
         if self._decoded is None or self._decoded[0] != received:
             try:
@@ -146,17 +144,16 @@ class WorldBackend(Backend):
                 legs = None
             if legs is not None:
                 self._decoded = (received, LegState(
-                    np.array(legs.theta, float), np.array(legs.speed, float), True,
-                    tuple(legs.faults), {}))
+                    legs.theta, legs.speed, True, tuple(legs.faults), {}))
         if self._decoded is None:
-            return LegState(_NAN3.copy(), np.zeros(3), False, ("no world",), dict(self.counters))
+            return LegState(NAN3, ZERO3, False, ("no world",), dict(self.counters))
         state = self._decoded[1]
         if now - received > self.timeout:
             if self._was_connected:
                 self.counters["world_lost"] += 1
             self._was_connected = False
-            return LegState(state.theta.copy(), np.zeros(3), False, ("world lost",),
+            return LegState(state.theta, ZERO3, False, ("world lost",),
                             dict(self.counters))
         self._was_connected = True
-        return LegState(state.theta.copy(), state.speed.copy(), True, state.faults,
+        return LegState(state.theta, state.speed, True, state.faults,
                         dict(self.counters))
