@@ -178,3 +178,25 @@ def test_a_publisher_knows_whether_anyone_listens(pair) -> None:
     time.sleep(0.3)
     assert not listened()
     other.undeclare()
+
+
+def test_undeclared_subscriptions_are_let_go_and_close_withdraws_the_rest(pair) -> None:
+    """A tile re-declares a link subscription each time its neighbour on the host restarts:
+    the transport must not hold on to the undeclared ones (a long run would grow without
+    bound), and close still withdraws what is declared."""
+    a, new_b = pair
+    b = new_b()
+    held = len(b._decls)  # type: ignore[attr-defined]
+    box = Inbox()
+    for _ in range(200):
+        b.subscribe("dms/link/0/0/E").undeclare()
+        b.subscribe("dms/link/0/0/W", box.push).undeclare()
+    assert len(b._decls) == held  # type: ignore[attr-defined]
+    kept = b.subscribe("dms/link/0/0/E")
+    assert len(b._decls) == held + 1  # type: ignore[attr-defined]
+    pub = a.publisher("dms/link/0/0/E")
+    listened = a.listened(pub)
+    assert _wait(listened)
+    b.close()
+    assert _wait(lambda: not listened())
+    assert kept.drain() == []

@@ -230,6 +230,7 @@ class MemorySubscription(Subscription):
         return out
 
     def undeclare(self) -> None:
+        self._t._decls.pop(id(self), None)
         self._t._hub._remove(self._route)
 
 
@@ -270,10 +271,11 @@ class MemoryTransport(Transport):
     def __init__(self, hub: MemoryHub, name: Any) -> None:
         self._hub, self.name = hub, name
         self.clock = hub.clock
-        self._decls: list[Handle] = []
+        # what it declared, in order, withdrawn at close (an undeclared subscription leaves)
+        self._decls: dict[int, Handle] = {}
 
     def _keep(self, h: Any) -> Any:
-        self._decls.append(h)
+        self._decls[id(h)] = h
         return h
 
     def publisher(self, key: str, *, reliable: bool = False, express: bool = False,
@@ -314,7 +316,7 @@ class MemoryTransport(Transport):
         self._hub.flush(self.name, same_instant=same_instant)
 
     def close(self) -> None:
-        for h in reversed(self._decls):
+        for h in reversed(list(self._decls.values())):
             h.undeclare()
-        self._decls = []
+        self._decls.clear()
         self._hub._pending.pop(self.name, None)

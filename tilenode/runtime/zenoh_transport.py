@@ -9,6 +9,7 @@ congested link can hold it up.
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections.abc import Callable
@@ -37,13 +38,18 @@ class _Pub(Publisher):
 class _Decl(Subscription):
     def __init__(self, obj: Any) -> None:
         self._obj = obj
+        #: set by the transport that keeps this declaration: drops it from the kept ones
+        self.forget: Callable[[], None] | None = None
 
     def undeclare(self) -> None:
+        if self.forget is not None:
+            self.forget()
         _undeclare(self._obj)
 
 
-class _Polled(Subscription):
+class _Polled(_Decl):
     def __init__(self, sub: Any, clock: Callable[[], float], key_expr: str) -> None:
+        super().__init__(sub)
         self._sub, self._clock = sub, clock
         # an exact key names every sample: no key expression to build per sample
         self._key = None if "*" in key_expr else key_expr
@@ -58,9 +64,6 @@ class _Polled(Subscription):
         except Exception:  # undeclared with a lost session: nothing to read
             pass
         return out
-
-    def undeclare(self) -> None:
-        _undeclare(self._sub)
 
 
 def _undeclare(obj: Any) -> None:
@@ -80,10 +83,15 @@ class ZenohTransport(Transport):
         self.session = session
         self.clock = clock
         self._cc = zenoh.CongestionControl
-        self._decls: list[Any] = []
+        # what this transport declared, in order, withdrawn at close; a subscription
+        # undeclared before (e.g. re-declared at each neighbour restart) leaves it
+        self._decls: dict[int, Any] = {}
 
     def _keep(self, obj: Any) -> Any:
-        self._decls.append(obj)
+        decls = self._decls
+        decls[id(obj)] = obj
+        if isinstance(obj, _Decl):
+            obj.forget = functools.partial(decls.pop, id(obj), None)
         return obj
 
     def publisher(self, key: str, *, reliable: bool = False, express: bool = False,
@@ -163,6 +171,6 @@ class ZenohTransport(Transport):
         return self._keep(_Decl(self.session.declare_queryable(key, on_query)))
 
     def close(self) -> None:
-        for obj in reversed(self._decls):
+        for obj in reversed(list(self._decls.values())):
             obj.undeclare()
-        self._decls = []
+        self._decls.clear()
