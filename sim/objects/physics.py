@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from sim import mj
 from sim.objects import drive
 from sim.objects.model import MM, build_xml
 from sim.objects.specs import DEFAULT_WORLD, ObjectSpec, WorldSpec
@@ -47,8 +48,7 @@ class ArraySim:
 
     def __init__(self, obj: ObjectSpec, pattern: Pattern, spacing: float, material: float,
                  world: WorldSpec = DEFAULT_WORLD) -> None:
-        import mujoco
-
+        mujoco = mj.load()
         self._mj = mujoco
         self.obj, self.pattern, self.world = obj, pattern, world
         self.spacing, self.material = float(spacing), float(material)

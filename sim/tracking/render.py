@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from sim import mj
 from tilenode.errors import ParamError
 
 MM = 1e-3
@@ -110,7 +111,7 @@ def render(model, data, camera: TopCamera, rgb: NDArray[np.float64], noise: floa
     ``rgb`` is each geom's colour (:func:`object_colours`); ``noise`` the standard
     deviation of the pixel noise (0..255 units). Background (no hit) is black.
     """
-    import mujoco
+    mujoco = mj.load()
 
     if not 0 <= noise <= 64:
         raise ParamError("noise", noise, "0 <= pixel noise <= 64 (0..255 units)")

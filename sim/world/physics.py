@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from sim import mj
 from sim.objects import drive
 from sim.world.corners import CornerPatches
 from sim.world.layout import WorldLayout
@@ -77,8 +78,7 @@ class WorldSim:
 
     def __init__(self, layout: WorldLayout, timestep: float = 0.0025,
                  segment: float = SEGMENT, corners: bool = True) -> None:
-        import mujoco
-
+        mujoco = mj.load()
         self._mj = mujoco
         self.layout = layout
         self.segment = segment

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim import mj
 from sim.objects import drive
 from sim.objects.specs import DEFAULT_WORLD, OBJECTS, WorldSpec
 from sim.world.layout import make_layout
@@ -65,9 +66,9 @@ def _poses(pattern: SinePattern) -> np.ndarray:
 def reference_strip(pattern: SinePattern, spacing: float, material: float,
                     world: WorldSpec = DEFAULT_WORLD, settle: float = 1.5) -> StripReading:
     """The 1D model's strip between two tiles held at ``pattern``'s poses."""
-    import mujoco
-
     from sim.objects.physics import ArraySim
+
+    mujoco = mj.load()
 
     spec = dataclasses.replace(world, n_tiles=2)
     sim = ArraySim(OBJECTS["disk"], pattern, spacing, material, spec)
@@ -88,9 +89,9 @@ def world_strip(pattern: SinePattern, spacing: float, material: float,
                 timestep: float = 0.002, segment: float = SEGMENT,
                 settle: float = 1.5) -> StripReading:
     """The world's x strip between the two tiles of a 1 × 2 array at ``pattern``'s poses."""
-    import mujoco
-
     from sim.world.physics import WorldSim, pose_to_joints
+
+    mujoco = mj.load()
 
     layout = make_layout("1x2", spacing, material)
     sim = WorldSim(layout, timestep, segment)
