@@ -7,11 +7,11 @@ and safety checks itself and talks to the backend in leg angles only:
   clamps them to the leg limits and refuses non-finite values before any
   backend sees them, so no backend can command a leg beyond its limits.
 * :meth:`Backend.read` returns the latest :class:`LegState` without blocking.
+* :meth:`Backend.hold` ramps the motors to a stop and keeps them there.
 
 Leg angles cross this interface as plain floats (:data:`~tilenode.core.kinematics.Legs`,
 three Python floats): the node computes in floats, and a numpy array made and unmade
-every tick cost a lone tile process a tenth of its tick.
-* :meth:`Backend.hold` ramps the motors to a stop and keeps them there.
+every tick costs more than the arithmetic on it.
 
 Backends implement the private hooks ``_open``, ``_close``, ``_command``,
 ``_hold`` and ``_read``. Backends are registered by name in
