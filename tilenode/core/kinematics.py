@@ -55,6 +55,9 @@ LEVEL_EPS = 1e-9
 Pose = tuple[float, float, float]
 #: The three leg angles ``(θ₁, θ₂, θ₃)`` in rad, as a plain tuple.
 Legs = tuple[float, float, float]
+#: Leg angles (or speeds) not measured, and the legs at rest: the two constant ``Legs``.
+NAN3: Legs = (math.nan, math.nan, math.nan)
+ZERO3: Legs = (0.0, 0.0, 0.0)
 Vec = tuple[float, float, float]
 #: Anything with three numbers: a tuple, a list, a numpy row.
 Triple = Sequence[float]

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 from tilenode.core.arrayspec import LinkSpec
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.core.kinematics import Pose, floats3, forward, inverse
+from tilenode.core.kinematics import ZERO3, Legs, Pose, floats3, forward, inverse
 from tilenode.core.patterns import Versioned
 from tilenode.node import tracking
 from tilenode.node.guard import AlphaGuard, Verdict
@@ -41,9 +41,6 @@ from tilenode.node.supervisor import (
     Supervisor,
 )
 from tilenode.node.versions import PatternVersions
-
-Legs = tuple[float, float, float]
-ZERO: Legs = (0.0, 0.0, 0.0)
 
 
 def _at_bound() -> float:
@@ -119,7 +116,7 @@ class Controller:
         self.theta_cmd: Legs | None = None
         self.cmd: Pose | None = None
         #: commanded leg speeds of the last tick (rad/s)
-        self.speed: Legs = ZERO
+        self.speed: Legs = ZERO3
         #: this tick: the fraction of the step commanded (see :class:`TickResult`)
         self.applied = 1.0
         #: this tick: only a harder stop than max_accel kept α within the limit
@@ -217,7 +214,7 @@ class Controller:
 
     def _start_ramp(self, t: float, theta_meas: Legs) -> None:
         if self.theta_cmd is None:
-            self.speed = ZERO
+            self.speed = ZERO3
         self.theta_cmd = floats3(theta_meas)
         self.cmd = self._forward(self.theta_cmd)
         self._arm_from = (t, self.theta_cmd)
@@ -258,7 +255,7 @@ class Controller:
             return self._stop_step(t, dt, theta_meas, neighbours, version, rest=False)
         self._braking = False
         if sup.mode != ACTIVE or target is None:
-            self.theta_cmd, self.cmd, self.speed = None, None, ZERO
+            self.theta_cmd, self.cmd, self.speed = None, None, ZERO3
             self._peeked = None
             return TickResult(sup.mode, None, None, meas_pose,
                               self.guard.measured(meas_pose, neighbours), sup.reason, version)
@@ -347,7 +344,7 @@ class Controller:
         (from the legs' commanded speed); α permitting."""
         cfg = self.config
         if self.theta_cmd is None:  # never commanded: ramp from the measured legs
-            self.theta_cmd, self.cmd, self.speed = theta_meas, self._forward(theta_meas), ZERO
+            self.theta_cmd, self.cmd, self.speed = theta_meas, self._forward(theta_meas), ZERO3
         theta_c, speed = self.theta_cmd, self.speed
         self.step_kind = "rest" if rest else "brake"
         self.guard.begin(neighbours, t, dt)

@@ -35,11 +35,9 @@ from dataclasses import dataclass, field
 
 from tilenode.core.arrayspec import LinkSpec
 from tilenode.core.geometry import TileGeometry
-from tilenode.core.kinematics import Pose, alpha_facing, corners, facing_plan
+from tilenode.core.kinematics import Legs, Pose, alpha_facing, corners, facing_plan
 from tilenode.node.linkscan import LinkScan
 from tilenode.node.neighbours import Neighbour
-
-Legs = tuple[float, float, float]
 
 #: ticks a late neighbour is extrapolated at most: one silent for longer is about to be
 #: lost, or this tile's own process stalled (its neighbours in the process with it), and

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 from tilenode.core.arrayspec import LinkSpec
-from tilenode.core.kinematics import Pose, floats3, forward
+from tilenode.core.kinematics import NAN3, ZERO3, Pose, floats3, forward
 from tilenode.errors import ParamError
 from tilenode.hardware.backends.base import LegState
 from tilenode.node.clocksync import ClockSync
@@ -79,7 +79,7 @@ class TileNode:
         self._next_sync = 0.0
         self._overruns = 0
         self._asked_pattern = False
-        self._legs = LegState((math.nan,) * 3, (0.0,) * 3, False, ())
+        self._legs = LegState(NAN3, ZERO3, False, ())
         self._arm_pending: tuple[str | int | None, float] | None = None  # (id, until local s)
         self.arm_answer: ArmAnswer | None = None
         self._last_cmd: tuple[Pose | None, float] | None = None  # (pose, local s)

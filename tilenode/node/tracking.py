@@ -21,9 +21,8 @@ from __future__ import annotations
 import math
 
 from tilenode.core.compiled import kernels
+from tilenode.core.kinematics import Legs
 from tilenode.core.ramps import smoothstep
-
-Legs = tuple[float, float, float]
 
 #: share of the acceleration bound the catch-up may use (the rest is the pattern's own)
 CATCH_UP = 0.5

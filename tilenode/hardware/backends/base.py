@@ -32,9 +32,6 @@ from tilenode.core.kinematics import Legs
 from tilenode.errors import ParamError
 
 Array = NDArray[np.float64]
-#: Three NaN leg angles: a state with no measurement (before the first, or unreachable).
-NAN3: Legs = (math.nan, math.nan, math.nan)
-ZERO3: Legs = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)

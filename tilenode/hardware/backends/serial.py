@@ -28,9 +28,9 @@ from collections.abc import Callable
 from typing import Any
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.core.kinematics import Legs
+from tilenode.core.kinematics import NAN3, Legs
 from tilenode.errors import ParamError
-from tilenode.hardware.backends.base import NAN3, Backend, LegState
+from tilenode.hardware.backends.base import Backend, LegState
 from tilenode.hardware.backends.serial_link import SerialLink
 from tilenode.hardware.backends.serial_util import find_port, parse_vid_pid
 from tilenode.hardware.serialproto import (

@@ -21,7 +21,8 @@ from typing import Any
 
 import serial
 
-from tilenode.hardware.backends.base import NAN3, LegState
+from tilenode.core.kinematics import NAN3
+from tilenode.hardware.backends.base import LegState
 from tilenode.hardware.backends.serial_util import LinkLost, backoff_delay, fault_of
 from tilenode.hardware.serialproto import (
     FWD_REPLY,

@@ -25,9 +25,9 @@ from collections.abc import Callable
 from typing import Any
 
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.core.kinematics import Legs
+from tilenode.core.kinematics import NAN3, ZERO3, Legs
 from tilenode.errors import ParamError
-from tilenode.hardware.backends.base import NAN3, ZERO3, Backend, LegState
+from tilenode.hardware.backends.base import Backend, LegState
 from tilenode.runtime.transport import Message, Publisher, Transport
 from tilenode.wire.keys import Keys
 from tilenode.wire.messages import WorldCommand, WorldLegs, decode, encode
