@@ -275,6 +275,26 @@ def test_an_arm_the_tile_cannot_carry_out_is_refused_with_the_reason_after_its_w
     assert bus.modes()[2] == INACTIVE
 
 
+def test_a_hold_before_the_tile_is_ready_refuses_its_pending_arm() -> None:
+    # the operator's hold wins: the tile must not start moving once its neighbour is back
+    bus = VirtualBus(ArraySpec(tiles=grid_tiles(1, 3)), initial={"preset": "A",
+                                                                 "phi_max": 0.08})
+    bus.run(60)
+    bus.kill_tile(3)
+    bus.run(5)
+    bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "arm", "id": 9}))
+    bus.run(10)
+    assert bus.state(2)["arm"]["result"] == "pending"
+    bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "hold", "reason": "operator"}))
+    bus.run(2)
+    assert bus.state(2)["arm"] == {"id": 9, "result": "refused",
+                                   "reason": "a hold came before the tile was ready"}
+    assert bus.state(2)["error"] == "arm refused: a hold came before the tile was ready"
+    bus.start_tile(3)
+    bus.run(100)  # 1 s with the neighbour back: the refused arm is not carried out
+    assert bus.modes()[2] != ACTIVE
+
+
 def _arm_reason(bus: VirtualBus, tid: int) -> str:
     """Arm one tile and return why it waits (its pending answer's reason)."""
     bus.put(bus.keys.tile_cmd(tid), codec.encode({"op": "arm", "id": "p"}))

@@ -18,15 +18,15 @@ from tilenode.core.arrayspec import LinkSpec
 from tilenode.core.kinematics import NAN3, ZERO3, Pose, floats3, forward
 from tilenode.errors import ParamError
 from tilenode.hardware.backends.base import LegState
+from tilenode.node.arming import ARMED, REFUSED, ArmRequest
 from tilenode.node.clocksync import ClockSync
 from tilenode.node.config import NodeConfig, TickOutput
 from tilenode.node.control import ACTIVE, FAULT, HOLD, Controller, TickResult
 from tilenode.node.neighbours import NeighbourTable
-from tilenode.node.statemsg import state_message
+from tilenode.node.statemsg import StateSchedule, state_message
 from tilenode.runtime.transport import Message
 from tilenode.wire.keys import OPPOSITE, Keys
 from tilenode.wire.messages import (
-    ArmAnswer,
     Clock,
     Command,
     Forward,
@@ -80,15 +80,14 @@ class TileNode:
         self._overruns = 0
         self._asked_pattern = False
         self._legs = LegState(NAN3, ZERO3, False, ())
-        self._arm_pending: tuple[str | int | None, float] | None = None  # (id, until local s)
-        self.arm_answer: ArmAnswer | None = None
+        #: the operator's latest arm request and its answer (in every state)
+        self.arming = ArmRequest(config.arm_wait)
         self._last_cmd: tuple[Pose | None, float] | None = None  # (pose, local s)
         self._index = list(idx)
         self._material = {d: spec.material for d, spec in self.links.items()}
         rate = config.state_rate
-        self._state_period = 1.0 / rate if 0 < rate < config.control.rate_hz else 0.0
-        self._next_state = float("-inf")
-        self._state_sig: tuple[object, ...] | None = None
+        self._states = StateSchedule(1.0 / rate if 0 < rate < config.control.rate_hz else 0.0,
+                                     config.phase)
         self._dt = 1.0 / config.control.rate_hz  # s, the control period
         # s of own stall beyond which silence proves nothing (clock, neighbours)
         self._clock_starved = 0.5 * self.sync.config.timeout
@@ -159,7 +158,7 @@ class TileNode:
                 puts.append((self.state_key, self._state(now, None, legs, None, meas)))
             return TickOutput(None, False, puts, queries)
         c = self.controller
-        if self._arm_pending is not None:
+        if self.arming.pending:
             self._retry_arm(now, t)
         if self.config.auto_arm and not self._auto_armed and self.can_arm(now)[0]:
             self._auto_armed = True
@@ -324,12 +323,11 @@ class TileNode:
                 f"may only {' or '.join(FROM_NEIGHBOURS)})"
             return
         if op == "arm":
-            self._arm_pending = (cmd.id, now + self.config.arm_wait)
+            self.arming.request(cmd.id, now)
             self._retry_arm(now, self.sync.array_time(now))
         elif op == "disarm":
             c.disarm()
-            self._arm_pending = None
-            self.arm_answer = ArmAnswer(id=cmd.id, result="disarmed")
+            self.arming.disarmed(cmd.id)
         elif op == "hold":
             c.enter_hold((cmd.reason or "hold requested")[:200])
             self._cancel_arm("a hold came before the tile was ready")
@@ -338,28 +336,17 @@ class TileNode:
 
     def _retry_arm(self, now: float, t: float | None) -> None:
         """Carry out the pending arm request if the tile is ready; refuse it once its wait
-        is over. The answer is in every state message (``arm``)."""
-        assert self._arm_pending is not None
-        rid, until = self._arm_pending
+        is over (:class:`~tilenode.node.arming.ArmRequest`)."""
         ok, why = self.can_arm(now)
-        why = why or "no clock yet"
-        if ok and t is not None:
+        got = self.arming.update(now, ok and t is not None, why or "no clock yet")
+        if got == ARMED:
+            assert t is not None
             self.controller.arm(t, floats3(self._legs.theta))
-            self._arm_pending = None
-            self.arm_answer = ArmAnswer(id=rid, result="armed")
-        elif now >= until:
-            self._arm_pending = None
-            self.arm_answer = ArmAnswer(id=rid, result="refused", reason=why)
-            self.last_error = f"arm refused: {why}"
-        elif self.arm_answer is None or self.arm_answer.id != rid or \
-                self.arm_answer.reason != why:
-            self.arm_answer = ArmAnswer(id=rid, result="pending", reason=why)
+        elif got == REFUSED:
+            self.last_error = f"arm refused: {why or 'no clock yet'}"
 
     def _cancel_arm(self, why: str) -> None:
-        if self._arm_pending is not None:
-            rid, _ = self._arm_pending
-            self._arm_pending = None
-            self.arm_answer = ArmAnswer(id=rid, result="refused", reason=why)
+        if self.arming.cancel(why):
             self.last_error = f"arm refused: {why}"
 
     def _forward(self, fwd: Forward, puts: list[tuple[str, bytes]]) -> None:
@@ -383,22 +370,11 @@ class TileNode:
 
     # ----- outbound -----------------------------------------------------
     def _state_due(self, deadline: float) -> bool:
-        """Whether this tick (due at local ``deadline`` s) sends the state: every tick at
-        full rate; else on this tile's phase of the state period's grid (chosen by the
-        deadline, so how late a tick ran does not decide whether it is seen), and at once
-        on any change a tool may be waiting for."""
-        c = self.controller
-        sup, cur = c.sup, c.versions.current
-        sig = (sup.mode, sup.reason, cur.version if cur else 0, self.last_error,
-               self.arm_answer)
-        period = self._state_period
-        if period and deadline < self._next_state and sig == self._state_sig:
-            return False
-        self._state_sig = sig
-        if period:
-            phase = self.config.phase
-            self._next_state = (math.floor(deadline / period - phase) + 1 + phase) * period
-        return True
+        """Whether this tick (due at local ``deadline`` s) sends the state
+        (:class:`~tilenode.node.statemsg.StateSchedule`)."""
+        sup, cur = self.controller.sup, self.controller.versions.current
+        return self._states.due(deadline, (sup.mode, sup.reason, cur.version if cur else 0,
+                                           self.last_error, self.arming.answer))
 
     def _share(self, t_next: float, next_pose: Pose, meas: Pose, cmd: Pose | None,
                puts: list[tuple[str, bytes]]) -> None:

@@ -23,6 +23,32 @@ _F64 = np.dtype(np.float64)
 _NO_ALPHA: dict[str, float] = {}
 
 
+class StateSchedule:
+    """When a tile sends its state: every tick at full rate (``period`` 0); else once a
+    ``period`` (s) on the tile's ``phase`` (a fraction of it) of the period's grid, chosen
+    by the tick's deadline (so how late a tick ran does not decide whether it is seen),
+    and at once whenever the signature of what a tool may be waiting for changes (mode,
+    reason, pattern version, error, arm answer)."""
+
+    __slots__ = ("_next", "_sig", "period", "phase")
+
+    def __init__(self, period: float, phase: float) -> None:
+        self.period, self.phase = period, phase
+        self._next = float("-inf")
+        self._sig: tuple[object, ...] | None = None
+
+    def due(self, deadline: float, sig: tuple[object, ...]) -> bool:
+        """Whether the tick due at local ``deadline`` (s), with signature ``sig``, sends."""
+        period = self.period
+        if period and deadline < self._next and sig == self._sig:
+            return False
+        self._sig = sig
+        if period:
+            phase = self.phase
+            self._next = (math.floor(deadline / period - phase) + 1 + phase) * period
+        return True
+
+
 def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
                   res: TickResult | None, meas: Pose) -> bytes:
     """The encoded state of ``node`` at local ``now`` (s) and array time ``t`` (s; None
@@ -66,7 +92,7 @@ def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
         error=node.last_error, lateness=node.lateness,
         offset=sync.offset, offset_err=unc if math.isfinite(unc) else None,
         faults=list(leg.faults), counters={**counters, **stats} if counters else stats,
-        k=versions.k(cur), arm=node.arm_answer))
+        k=versions.k(cur), arm=node.arming.answer))
 
 
 def _floats(v: Array | Sequence[float]) -> list[float]:
