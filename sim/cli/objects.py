@@ -22,6 +22,7 @@ from sim.cli.objects_args import (
     check_cells,
     check_pattern,
     default_workers,
+    needs,
     object_from_args,
     parse_sweeps,
     pattern_params,
@@ -80,13 +81,6 @@ def _spec(args: argparse.Namespace, obj: Any, pattern: str, params: tuple[tuple[
                      args.jitter, params, args.tiles)
     check_spec(spec)
     return spec
-
-
-def needs(args: argparse.Namespace, physics: bool = True) -> None:
-    """The extras a command needs (mujoco; matplotlib with ``--out``), checked before any work."""
-    from tilenode.extras import require
-
-    require(*(["mujoco"] if physics else []), *(["matplotlib"] if args.out else []))
 
 
 def _trial(args: argparse.Namespace) -> int:

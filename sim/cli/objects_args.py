@@ -153,3 +153,10 @@ def write_json(path: str, doc: dict[str, Any]) -> None:
             json.dump(plain(doc), fh, indent=1)
     except OSError as e:
         raise ParamError("json", path, "a writable file path", str(e)) from e
+
+
+def needs(args: argparse.Namespace, physics: bool = True) -> None:
+    """The extras a command needs (mujoco; matplotlib with ``--out``), checked before any work."""
+    from tilenode.extras import require
+
+    require(*(["mujoco"] if physics else []), *(["matplotlib"] if args.out else []))

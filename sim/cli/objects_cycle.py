@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from sim.cli.analysis_cmds import common
-from sim.cli.objects_args import add_protocol_args, check_pattern, pattern_params
+from sim.cli.objects_args import add_protocol_args, check_pattern, needs, pattern_params
 from tilenode.errors import ParamError
 
 HELP = "α, tile heights and the taut strip's slope over one period (kinematics of a hand-over)"
@@ -33,8 +33,6 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sim.cli.objects import needs
-
     needs(args, physics=False)
     from sim.objects import cycle as cyc
     from sim.objects.runner import TILES_RANGE, resolve_pattern

@@ -21,7 +21,6 @@ beyond the acceleration clamp.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -29,32 +28,16 @@ from numpy.typing import ArrayLike, NDArray
 from tilenode.core.compiled import kernels
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
 from tilenode.core.kinematics import Legs
+from tilenode.hardware.motor_config import MotorConfig
 from tilenode.hardware.motor_linear import ABS_SLACK, REL_SLACK, linear_pd
 from tilenode.hardware.motor_substep import pd_substeps, substeps_of
 
 # the compiled free PD run (tilenode/hardware/_motor_kernels.pyx) when it was built
 _kernels = kernels("tilenode.hardware._motor_kernels")
 
+__all__ = ["MotorConfig", "MotorModel"]
+
 Array = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class MotorConfig:
-    """Gains and limits of the leg controllers (rad, s).
-
-    Defaults: position loop kp 30 1/s, ki 0; velocity loop kp 80 1/s, ki 0 (the model has
-    no load torque to reject, and an I term only adds overshoot and a slow tail);
-    max_speed 3 rad/s, max_accel 60 rad/s², inner rate 1 kHz, watchdog 0.1 s.
-    """
-
-    pos_kp: float = 30.0
-    pos_ki: float = 0.0
-    vel_kp: float = 80.0
-    vel_ki: float = 0.0
-    max_speed: float = 3.0
-    max_accel: float = 60.0
-    substep: float = 0.001
-    watchdog: float = 0.1
 
 
 def _three(value: ArrayLike, what: str) -> list[float]:

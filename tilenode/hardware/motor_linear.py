@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from tilenode.hardware.motor import MotorConfig
+    from tilenode.hardware.motor_config import MotorConfig
 
 Array = NDArray[np.float64]
 

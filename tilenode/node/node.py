@@ -83,8 +83,10 @@ class TileNode:
         #: the operator's latest arm request and its answer (in every state)
         self.arming = ArmRequest(config.arm_wait)
         self._last_cmd: tuple[Pose | None, float] | None = None  # (pose, local s)
-        self._index = list(idx)
-        self._material = {d: spec.material for d, spec in self.links.items()}
+        #: the grid index [i, j] as the messages carry it
+        self.grid_index = list(idx)
+        #: mm, the material length L of each link direction
+        self.material = {d: spec.material for d, spec in self.links.items()}
         rate = config.state_rate
         self._states = StateSchedule(1.0 / rate if 0 < rate < config.control.rate_hz else 0.0,
                                      config.phase)
@@ -384,7 +386,7 @@ class TileNode:
             return  # pose unknown (device not read yet): neighbours must not rely on us
         self._hb += 1
         payload = encode(LinkShare(
-            id=self.config.tile_id, index=self._index, t=t_next, next=list(next_pose),
+            id=self.config.tile_id, index=self.grid_index, t=t_next, next=list(next_pose),
             meas=list(meas), cmd=None if cmd is None else list(cmd),
             mode=self.controller.mode, hb=self._hb))
         for key in self.link_keys.values():

@@ -7,19 +7,35 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
 from tilenode.core.kinematics import Pose
 from tilenode.hardware.backends.base import Array, LegState
-from tilenode.node.control import TickResult
+from tilenode.node.arming import ArmRequest
+from tilenode.node.clocksync import ClockSync
+from tilenode.node.config import NodeConfig
+from tilenode.node.control import Controller, TickResult
 from tilenode.wire.messages import TileState, encode
 
-if TYPE_CHECKING:
-    from tilenode.node.node import TileNode
-
 _F64 = np.dtype(np.float64)
+
+
+class StateSource(Protocol):
+    """What a state message is made of: the parts of a tile node
+    (:class:`~tilenode.node.node.TileNode`) it reads."""
+
+    config: NodeConfig
+    controller: Controller
+    sync: ClockSync
+    arming: ArmRequest
+    stats: dict[str, int]
+    last_error: str
+    lateness: float  # s
+    material: dict[str, float]  # mm per link direction
+    grid_index: list[int]
+
 _NO_ALPHA: dict[str, float] = {}
 
 
@@ -49,7 +65,7 @@ class StateSchedule:
         return True
 
 
-def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
+def state_message(node: StateSource, now: float, t: float | None, leg: LegState,
                   res: TickResult | None, meas: Pose) -> bytes:
     """The encoded state of ``node`` at local ``now`` (s) and array time ``t`` (s; None
     without a clock), with the legs ``leg``, this tick's control result ``res`` (None when
@@ -65,7 +81,7 @@ def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
         alpha, applied = res.alpha, res.applied
         margin = None
         if alpha:
-            material = node._material  # per link direction, as node.links holds
+            material = node.material  # per link direction, as node.links holds
             for d, a in alpha.items():
                 if d in material:
                     m = material[d] - a
@@ -82,7 +98,7 @@ def state_message(node: TileNode, now: float, t: float | None, leg: LegState,
     counters = leg.counters
     # the struct only lives until it is encoded below, so the node's own dict may go in
     return encode(TileState(
-        id=cfg.tile_id, index=node._index, material=node._material, backend=cfg.backend,
+        id=cfg.tile_id, index=node.grid_index, material=node.material, backend=cfg.backend,
         rate=cfg.control.rate_hz, t=t, mono=now,
         version=cur.version if cur else 0, mode=sup.mode,
         cmd=None if cmd is None else list(cmd), meas=list(meas),

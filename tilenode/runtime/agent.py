@@ -140,14 +140,6 @@ class Agent:
         for key in node.tokens:
             t.token(key)
 
-    async def run(self, stop: asyncio.Event, transport: Transport) -> int:
-        """Run alone on ``transport`` until ``stop`` is set; then ramp to rest and hold.
-        Returns 0. (Several agents: :func:`tilenode.runtime.loop.drive`.)"""
-        from tilenode.runtime.loop import drive
-
-        await drive([self], [transport], stop)
-        return 0
-
     # ----- scheduling (driven by tilenode.runtime.loop) -------------------------
     def begin(self) -> None:
         """Start the tick schedule (after :meth:`attach`)."""

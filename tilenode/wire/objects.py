@@ -25,14 +25,11 @@ import msgspec
 from msgspec import Meta
 
 from tilenode.errors import ParamError
-from tilenode.wire.messages import Finite, GridIndex, Legs, Message
+from tilenode.wire.base import Finite, GridIndex, Legs, Message
+from tilenode.wire.base import describe as _d
 
 _THREE = Meta(min_length=3, max_length=3)
 _TWO = Meta(min_length=2, max_length=2)
-
-
-def _d(text: str) -> Meta:
-    return Meta(description=text)
 
 
 #: What an object is over: a tile, the gap between two tiles, the corner between four,
