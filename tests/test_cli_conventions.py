@@ -133,12 +133,25 @@ def test_errors_are_one_line_with_the_command_name(capsys):
         (coordinator_main, ["status", "--once", "--interval", "0"],
          "coordinator status: error: interval=0.0"),
         (coordinator_main, ["set", "novalue"], "coordinator set: error: 'novalue' is not"),
+        (coordinator_main, ["set", '{"f_s": }'],
+         """coordinator set: error: '{"f_s": }' is not a JSON object: Expecting value"""),
+        (coordinator_main, ["set", "[0.5]"], "coordinator set: error: '[0.5]' is not KEY=VALUE"),
         (coordinator_main, ["--clock-rate", "0"], "coordinator: error: --clock-rate=0.0"),
     ]
     for main, argv, start in cases:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
         assert err.startswith(start) and err.count("\n") == 1, (argv, err)
+
+
+def test_set_takes_assignments_and_json_objects_alike():
+    from coordinator.cli.client import parse_assignments
+
+    assert parse_assignments(["f_s=0.5", "preset=B", "p_s=pi/2"]) == \
+        {"f_s": 0.5, "preset": "B", "p_s": pytest.approx(1.5707963267948966)}
+    # what a plain put on dms/pattern/set carries, as one argument; later items win
+    assert parse_assignments(['{"f_s": 0.5, "phi_max": 0.1}', "phi_max=0.08"]) == \
+        {"f_s": 0.5, "phi_max": 0.08}
 
 
 def test_tilenode_errors_are_one_line(tmp_path):

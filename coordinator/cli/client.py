@@ -36,7 +36,8 @@ def run_zenoh(coro: Coroutine[Any, Any, int]) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="coordinator", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    s = sub.add_parser("set", help="change pattern parameters, e.g. f_s=0.5 or preset=B")
+    s = sub.add_parser("set", help="change pattern parameters, e.g. f_s=0.5 or preset=B "
+                       "(or a JSON object, '{\"f_s\": 0.5}')")
     s.add_argument("assignments", nargs="+", metavar="KEY=VALUE")
     _timeout(s, "to wait for the answer")
     g = sub.add_parser("get", help="print the active pattern as JSON")
@@ -63,13 +64,25 @@ def _timeout(p: argparse.ArgumentParser, what: str) -> None:
 def parse_assignments(items: list[str]) -> dict[str, Any]:
     """``["f_s=0.5", "preset=B"]`` → ``{"f_s": 0.5, "preset": "B"}``.
 
-    Values are JSON where they parse, angles such as ``pi/2`` next, else strings.
+    Values are JSON where they parse, angles such as ``pi/2`` next, else strings. An item
+    that is a JSON object (``'{"f_s": 0.5}'``, what a plain put on ``dms/pattern/set``
+    carries) adds its fields; later items win.
     """
     out: dict[str, Any] = {}
     for item in items:
+        if item.lstrip().startswith("{"):
+            try:
+                obj = json.loads(item)
+            except json.JSONDecodeError as e:
+                raise CliError(f"{item!r} is not a JSON object: {e}") from e
+            if not isinstance(obj, dict):
+                raise CliError(f"{item!r} is not a JSON object of parameters")
+            out.update(obj)
+            continue
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise CliError(f"{item!r} is not KEY=VALUE")
+            raise CliError(f"{item!r} is not KEY=VALUE (nor a JSON object such as "
+                           "'{\"f_s\": 0.5}')")
         try:
             out[key] = json.loads(value)
         except json.JSONDecodeError:
