@@ -1,14 +1,17 @@
-"""What the α filter's tests share: the 2 × 3 array, the control period and limits, an
-array at its α limit, and the reversal and acceleration count of a tile's setpoints."""
+"""What the α filter's tests and the array's state machine share: the 2 × 3 array, the
+control period and limits, a pattern at its α limit (and when α peaks there), and the
+reversal and acceleration count of a tile's setpoints."""
 
 from __future__ import annotations
+
+import functools
+import math
 
 import numpy as np
 
 from coordinator.book import PatternBook
-from tilenode.analysis import planner
+from tilenode.analysis.planner import link_lmin
 from tilenode.core.arrayspec import ArraySpec, grid_tiles
-from tilenode.core.patterns import PAPER_PHI_CAP, merge
 
 SPEC = ArraySpec(tiles=grid_tiles(2, 3))  # D = 240 mm, L = 100 mm
 DT = 0.01  # s
@@ -16,12 +19,28 @@ MAX_ACCEL = 40.0  # rad/s², ControlConfig.max_accel
 DEADBAND = 1e-3  # rad/s: slower commanded motion has no direction
 
 
+@functools.cache
 def at_limit(preset: str) -> dict:
-    """``preset`` with the largest feasible φ_max on SPEC (no margin): α reaches L."""
-    book = PatternBook(SPEC)
-    base = merge(None, {"preset": preset}, planned_phi=0.0)
-    res = planner.plan(base, book.links(0.0), "phi_max", 0.0, PAPER_PHI_CAP)
-    return {"preset": preset, "phi_max": res.value}
+    """``preset`` with the largest feasible φ_max on SPEC (no margin): α reaches L once a
+    period."""
+    return {"preset": preset, "phi_max": PatternBook(SPEC, margin=0.0).planned_phi(preset)}
+
+
+@functools.cache
+def peak(preset: str, shift: float = 0.0) -> tuple[float, float]:
+    """(array time of the largest α in a period, the period) of ``at_limit(preset)`` run
+    ``shift`` s ahead (s)."""
+    book = PatternBook(SPEC, margin=0.0)
+    pattern = book.propose(ahead(preset, shift), 0.0).pattern
+    res = link_lmin(pattern, book.links(0.0))
+    return float(res.t_worst[int(res.lmin.argmax())]), res.period
+
+
+def ahead(preset: str, shift: float) -> dict:
+    """``at_limit(preset)`` running ``shift`` s ahead (its phases advanced)."""
+    p = PatternBook(SPEC, margin=0.0).propose(at_limit(preset), 0.0).pattern
+    return {**at_limit(preset), "ph_s": math.tau * p.f_s * shift,
+            "ph_h": math.tau * p.f_h * shift}
 
 
 def motion(setpoints: list[np.ndarray | None], dt: float = DT) -> tuple[int, float]:

@@ -9,7 +9,7 @@ import random
 
 import numpy as np
 import pytest
-from alpha_support import DT, MAX_ACCEL, SPEC, motion
+from alpha_support import DT, MAX_ACCEL, SPEC, at_limit, motion, peak
 
 from sim.invariants import InvariantChecker
 from sim.virtual import VirtualBus
@@ -219,15 +219,13 @@ def test_a_pattern_beyond_the_bounds_is_commanded_within_max_speed_and_max_accel
 
 def _b_at_limit_before_peak(before: float) -> tuple[VirtualBus, InvariantChecker]:
     """2 × 3 armed on B planned to its limit, stopped ``before`` s before α reaches L."""
-    import test_virtual_stateful as machine
-
-    bus = VirtualBus(SPEC, initial=machine.at_limit("B"), seed=1,
+    bus = VirtualBus(SPEC, initial=at_limit("B"), seed=1,
                      motor=MotorConfig(substep=0.002))
     chk = InvariantChecker()
     bus.run(40, chk)
     bus.arm()
     bus.run(150, chk)
-    t_peak, period = machine.peak("B")
+    t_peak, period = peak("B")
     node = bus.nodes[1]
     assert bus.run_until(lambda b: (t_peak - node.sync.array_time(b.now)) % period < before,
                          int(period * 100), chk)
@@ -241,13 +239,11 @@ def test_alpha_stays_within_l_of_a_neighbour_that_stops_commanding_while_its_leg
     holds while tile 3 next to it runs on at the limit. Tile 2's legs still move after its
     last command; it shares that command while they settle, so tile 3 keeps α ≤ L against
     wherever tile 2's plate is (found by the stateful test)."""
-    import test_virtual_stateful as machine
-
     bus, chk = _b_at_limit_before_peak(0.15)
     bus.run(8, chk)
     bus.kill_tile(1)
     bus.run(1, chk)
-    bus.put(bus.keys.pattern_set, codec.encode(machine.at_limit("A")))
+    bus.put(bus.keys.pattern_set, codec.encode(at_limit("A")))
     bus.run(60, chk)
     assert bus.nodes[2].controller.mode == HOLD and chk.worst["alpha_cmd_excess"] > -0.2
 

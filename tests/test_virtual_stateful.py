@@ -24,44 +24,18 @@ import random
 
 import hypothesis.strategies as st
 import pytest
+from alpha_support import SPEC, ahead, at_limit, peak
 from hypothesis import HealthCheck, Phase, settings
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule
 
-from coordinator.book import PatternBook
 from sim.invariants import InvariantChecker
 from sim.virtual import OBSERVER, VirtualBus
-from tilenode.analysis.planner import link_lmin
-from tilenode.core.arrayspec import ArraySpec, grid_tiles
 from tilenode.hardware.motor import MotorConfig
 from tilenode.node.control import ACTIVE
 from tilenode.wire import codec
 
-SPEC = ArraySpec(tiles=grid_tiles(2, 3))
 # 20 runs take ~30 s of CPU; a shared, loaded machine runs them several times slower
 pytestmark = pytest.mark.timeout(600)
-
-
-@functools.cache
-def at_limit(preset: str) -> dict:
-    """``preset`` with the largest feasible φ_max on SPEC: α reaches L once a period."""
-    return {"preset": preset, "phi_max": PatternBook(SPEC, margin=0.0).planned_phi(preset)}
-
-
-@functools.cache
-def peak(preset: str, shift: float = 0.0) -> tuple[float, float]:
-    """(array time of the largest α in a period, the period) of ``at_limit(preset)`` run
-    ``shift`` s ahead (s)."""
-    book = PatternBook(SPEC, margin=0.0)
-    pattern = book.propose(ahead(preset, shift), 0.0).pattern
-    res = link_lmin(pattern, book.links(0.0))
-    return float(res.t_worst[int(res.lmin.argmax())]), res.period
-
-
-def ahead(preset: str, shift: float) -> dict:
-    """``at_limit(preset)`` running ``shift`` s ahead (its phases advanced)."""
-    p = PatternBook(SPEC, margin=0.0).propose(at_limit(preset), 0.0).pattern
-    return {**at_limit(preset), "ph_s": math.tau * p.f_s * shift,
-            "ph_h": math.tau * p.f_h * shift}
 
 
 #: array time (s) at which the array is armed and past its arm ramp in ArrayMachine.start
