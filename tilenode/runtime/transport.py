@@ -21,7 +21,7 @@ import collections
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 
 class Message(NamedTuple):
@@ -35,7 +35,6 @@ class Message(NamedTuple):
     payload: bytes
     received: float
     kind: str = "put"
-    timestamp: Any = None
 
 
 Sink = Callable[[Message], None]

@@ -124,8 +124,7 @@ class ZenohTransport(Transport):
         def on_sample(sample: Any) -> None:
             kind = "delete" if str(sample.kind).endswith("DELETE") else "put"
             # stamped here, on arrival, not when the consumer gets round to it
-            sink(Message(str(sample.key_expr), sample.payload.to_bytes(), clock(), kind,
-                         sample.timestamp))
+            sink(Message(str(sample.key_expr), sample.payload.to_bytes(), clock(), kind))
         return on_sample
 
     def subscribe(self, key_expr: str, sink: Sink | None = None, *,
