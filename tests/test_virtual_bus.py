@@ -295,6 +295,23 @@ def test_a_hold_before_the_tile_is_ready_refuses_its_pending_arm() -> None:
     assert bus.modes()[2] != ACTIVE
 
 
+def test_a_disarm_drops_a_pending_arm() -> None:
+    bus = VirtualBus(ArraySpec(tiles=grid_tiles(1, 3)), initial={"preset": "A",
+                                                                 "phi_max": 0.08})
+    bus.run(60)
+    bus.kill_tile(3)
+    bus.run(5)
+    bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "arm", "id": 4}))
+    bus.run(10)
+    assert bus.state(2)["arm"]["result"] == "pending"
+    bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "disarm", "id": 5}))
+    bus.run(2)
+    assert bus.state(2)["arm"] == {"id": 5, "result": "disarmed", "reason": ""}
+    bus.start_tile(3)
+    bus.run(100)  # 1 s with the neighbour back, within the arm's 5 s: it stays disarmed
+    assert bus.modes()[2] == INACTIVE
+
+
 def _arm_reason(bus: VirtualBus, tid: int) -> str:
     """Arm one tile and return why it waits (its pending answer's reason)."""
     bus.put(bus.keys.tile_cmd(tid), codec.encode({"op": "arm", "id": "p"}))
