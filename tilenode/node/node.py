@@ -340,12 +340,13 @@ class TileNode:
         """Carry out the pending arm request if the tile is ready; refuse it once its wait
         is over (:class:`~tilenode.node.arming.ArmRequest`)."""
         ok, why = self.can_arm(now)
-        got = self.arming.update(now, ok and t is not None, why or "no clock yet")
+        why = why or "no clock yet"
+        got = self.arming.update(now, ok and t is not None, why)
         if got == ARMED:
             assert t is not None
             self.controller.arm(t, floats3(self._legs.theta))
         elif got == REFUSED:
-            self.last_error = f"arm refused: {why or 'no clock yet'}"
+            self.last_error = f"arm refused: {why}"
 
     def _cancel_arm(self, why: str) -> None:
         if self.arming.cancel(why):
