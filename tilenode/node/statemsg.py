@@ -20,6 +20,7 @@ from tilenode.node.control import Controller, TickResult
 from tilenode.wire.messages import TileState, encode
 
 _F64 = np.dtype(np.float64)
+_NO_ALPHA: dict[str, float] = {}
 
 
 class StateSource(Protocol):
@@ -35,8 +36,6 @@ class StateSource(Protocol):
     lateness: float  # s
     material: dict[str, float]  # mm per link direction
     grid_index: list[int]
-
-_NO_ALPHA: dict[str, float] = {}
 
 
 class StateSchedule:
