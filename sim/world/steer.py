@@ -159,7 +159,7 @@ class Steering:
         dist = math.hypot(ex, ey)
         slow = math.hypot(pose.vel[0], pose.vel[1]) <= c.settle_speed
         self.slow_since = (self.slow_since or now) if slow else None
-        blocked = self._blocked(pose, now)
+        blocked = self.config.blocked(self.tiles, pose.pos[0], pose.pos[1], now)
         if blocked:  # the tiles that still move level: nothing pushes on
             return self._plan(pose, ("level",), "stuck", blocked, now, dist)
         # a rolling object is held only once it is slow: it may roll through the goal
@@ -351,30 +351,6 @@ class Steering:
         """The ``dms/pattern/set`` update that starts ``intent`` now, or None when it must
         wait for its moment (:func:`~sim.world.steer_patterns.intent_update`)."""
         return intent_update(intent, pose, self.config)
-
-    def _blocked(self, pose: ObjectPose, now: float) -> str:
-        """Why the tiles around the object cannot move it now ("" when they can)."""
-        c = self.config
-        i0 = round(pose.pos[0] / c.spacing)
-        j0 = round(pose.pos[1] / c.spacing)
-        near = [(i0 + di, j0 + dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)
-                if 0 <= i0 + di < c.cols and 0 <= j0 + dj < c.rows]
-        down, holding = [], []
-        for idx in near:
-            mode, heard = self.tiles.get(idx, ("", -math.inf))
-            if now - heard > c.tile_timeout:
-                down.append(idx)
-            elif mode != "active":
-                holding.append((idx, mode))
-        if down:
-            return "tile " + ", ".join(f"({i},{j})" for i, j in down) + \
-                " near the object is down" + (
-                    "; " + ", ".join(f"({i},{j}) {m}" for (i, j), m in holding)
-                    if holding else "")
-        if holding:
-            return ", ".join(f"tile ({i},{j}) in {m}" for (i, j), m in holding) + \
-                " near the object"
-        return ""
 
     def _plan(self, pose: ObjectPose, want: Intent | None, mode: str, reason: str,
               now: float, dist: float | None) -> Plan:

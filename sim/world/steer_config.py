@@ -1,8 +1,10 @@
 """The steering's configuration (pure): the array's geometry, the patterns it uses and its
-thresholds, for :mod:`sim.world.steer`."""
+thresholds, for :mod:`sim.world.steer`; and what the geometry answers (a tile's centre,
+whether a point is on the array, whether the tiles around a point can move an object)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 
@@ -48,3 +50,28 @@ class SteerConfig:
         half = self.edge / 2
         return -half <= x <= (self.cols - 1) * self.spacing + half and \
             -half <= y <= (self.rows - 1) * self.spacing + half
+
+    def blocked(self, tiles: dict[tuple[int, int], tuple[str, float]], x: float, y: float,
+                now: float) -> str:
+        """Why the tiles around (x, y) mm cannot move an object there at ``now`` (s): one
+        of the nine around it down (no state for ``tile_timeout`` s) or not active; ""
+        when they can. ``tiles`` holds each tile's (mode, s its state was heard)."""
+        i0, j0 = round(x / self.spacing), round(y / self.spacing)
+        near = [(i0 + di, j0 + dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)
+                if 0 <= i0 + di < self.cols and 0 <= j0 + dj < self.rows]
+        down, holding = [], []
+        for idx in near:
+            mode, heard = tiles.get(idx, ("", -math.inf))
+            if now - heard > self.tile_timeout:
+                down.append(idx)
+            elif mode != "active":
+                holding.append((idx, mode))
+        if down:
+            return "tile " + ", ".join(f"({i},{j})" for i, j in down) + \
+                " near the object is down" + (
+                    "; " + ", ".join(f"({i},{j}) {m}" for (i, j), m in holding)
+                    if holding else "")
+        if holding:
+            return ", ".join(f"tile ({i},{j}) in {m}" for (i, j), m in holding) + \
+                " near the object"
+        return ""
