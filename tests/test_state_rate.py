@@ -118,3 +118,20 @@ def test_a_new_version_is_sent_on_its_first_tick() -> None:
         # the first state of the new version is the tick at apply_at (one tick of 10 ms)
         assert apply_at <= new[0].t < apply_at + 0.0100001, (tid, new[0].t, apply_at)
         assert all(s.t < apply_at for s in old)
+
+
+def test_the_schedule_sends_on_its_phase_of_the_grid_and_at_once_on_a_change() -> None:
+    from tilenode.node.statemsg import StateSchedule
+
+    sched = StateSchedule(period=0.05, phase=0.3)  # 20 Hz, at 0.015 s past each 0.05 s
+    sig = ("active", "", 1, "", None)
+    sent = [k for k in range(100) if sched.due(k * 0.01 + 1e-9, sig)]
+    # the first tick sends; then one a period, on the first deadline past the grid point
+    assert sent[0] == 0
+    assert [round(b - a) for a, b in itertools.pairwise(sent[1:])] == [5] * (len(sent) - 2)
+    assert all((k * 0.01) % 0.05 >= 0.015 - 1e-6 for k in sent[1:])
+    # a change of signature goes out at once, and the grid goes on from there
+    assert sched.due(1.001, ("hold", "neighbour E lost", 1, "", None))
+    assert not sched.due(1.002, ("hold", "neighbour E lost", 1, "", None))
+    full = StateSchedule(period=0.0, phase=0.3)  # full rate: every tick
+    assert all(full.due(k * 0.01, sig) for k in range(10))
