@@ -275,16 +275,22 @@ def test_an_arm_the_tile_cannot_carry_out_is_refused_with_the_reason_after_its_w
     assert bus.modes()[2] == INACTIVE
 
 
-def test_a_hold_before_the_tile_is_ready_refuses_its_pending_arm() -> None:
-    # the operator's hold wins: the tile must not start moving once its neighbour is back
+def _pending_arm(rid: int) -> VirtualBus:
+    """1 × 3 running, tile 3 killed, tile 2 asked to arm (``rid``): its arm waits."""
     bus = VirtualBus(ArraySpec(tiles=grid_tiles(1, 3)), initial={"preset": "A",
                                                                  "phi_max": 0.08})
     bus.run(60)
     bus.kill_tile(3)
     bus.run(5)
-    bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "arm", "id": 9}))
+    bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "arm", "id": rid}))
     bus.run(10)
     assert bus.state(2)["arm"]["result"] == "pending"
+    return bus
+
+
+def test_a_hold_before_the_tile_is_ready_refuses_its_pending_arm() -> None:
+    # the operator's hold wins: the tile must not start moving once its neighbour is back
+    bus = _pending_arm(9)
     bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "hold", "reason": "operator"}))
     bus.run(2)
     assert bus.state(2)["arm"] == {"id": 9, "result": "refused",
@@ -296,14 +302,7 @@ def test_a_hold_before_the_tile_is_ready_refuses_its_pending_arm() -> None:
 
 
 def test_a_disarm_drops_a_pending_arm() -> None:
-    bus = VirtualBus(ArraySpec(tiles=grid_tiles(1, 3)), initial={"preset": "A",
-                                                                 "phi_max": 0.08})
-    bus.run(60)
-    bus.kill_tile(3)
-    bus.run(5)
-    bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "arm", "id": 4}))
-    bus.run(10)
-    assert bus.state(2)["arm"]["result"] == "pending"
+    bus = _pending_arm(4)
     bus.put(bus.keys.tile_cmd(2), codec.encode({"op": "disarm", "id": 5}))
     bus.run(2)
     assert bus.state(2)["arm"] == {"id": 5, "result": "disarmed", "reason": ""}
