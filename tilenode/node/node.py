@@ -3,9 +3,10 @@
 :meth:`TileNode.tick` takes the local monotonic time (s), the measured legs and the
 messages received since the last tick, and returns what to do: the leg command (or hold),
 the messages to put and the queries to ask. Inside: decoding, supervision (mode, arming,
-health, the neighbour table — :mod:`~tilenode.node.supervisor`,
-:mod:`~tilenode.node.neighbours`), the clock estimate (:mod:`~tilenode.node.clocksync`) and
-the control law (:mod:`~tilenode.node.control`). No transport, no asyncio, no clock: the
+health, the neighbour table — :mod:`~tilenode.node.supervisor`, :mod:`~tilenode.node.arming`,
+:mod:`~tilenode.node.neighbours`), the clock estimate (:mod:`~tilenode.node.clocksync`), the
+control law (:mod:`~tilenode.node.control`) and the state message
+(:mod:`~tilenode.node.statemsg`). No transport, no asyncio, no clock: the
 agent process (:mod:`tilenode.runtime.agent`) is a short loop around it. Its configuration and
 output types are in :mod:`~tilenode.node.config`.
 """
