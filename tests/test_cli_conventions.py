@@ -129,6 +129,8 @@ def test_errors_are_one_line_with_the_command_name(capsys):
     cases = [
         (sim_main, ["plot", "/nonexistent.mcap"], "sim plot: error: file="),
         (sim_main, ["lmin", "--spacing", "-5"], "sim lmin: error: "),
+        (sim_main, ["lmin", "--phi-max", "0.1"], "sim lmin: error: spacing=None is not allowed"
+         ": --spacing D with D > plate edge (mm) (it is required unless --sweep varies it)"),
         (sim_main, ["spawn", "--grid", "0x0", "--duration", "1"], "sim spawn: error: "),
         (coordinator_main, ["status", "--once", "--interval", "0"],
          "coordinator status: error: interval=0.0"),

@@ -54,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     swept = {a.field for a in axes}
     if "spacing" not in swept:
         if args.spacing is None:
-            raise ParamError("spacing", None, "--spacing D with D > plate edge (mm)")
+            raise ParamError("spacing", None, "--spacing D with D > plate edge (mm)",
+                             "it is required unless --sweep varies it")
         analysis.check_spacing(args.spacing, geometry)
     update = pattern_update(args)
     if "phi_max" in swept:  # the sweep sets it; no planning needed
