@@ -146,6 +146,18 @@ def test_errors_are_one_line_with_the_command_name(capsys):
         assert err.startswith(start) and err.count("\n") == 1, (argv, err)
 
 
+def test_an_unknown_flag_is_named_by_the_subcommand_it_was_given_to(capsys):
+    for main, argv, prog in [(sim_main, ["record", "--bogus", "x.mcap"], "sim record"),
+                             (sim_main, ["hz", "dms/**", "--bogus"], "sim hz"),
+                             (coordinator_main, ["set", "f_s=1", "--bogus"], "coordinator set")]:
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"usage: {prog} "), err
+        assert err.endswith(f"{prog}: error: unrecognized arguments: --bogus\n"), err
+
+
 def test_set_takes_assignments_and_json_objects_alike():
     from coordinator.cli.client import parse_assignments
 

@@ -19,7 +19,9 @@ def run_cli(parser: argparse.ArgumentParser, argv: list[str]) -> int:
     A missing optional dependency is a user mistake too: one line naming the extra that
     installs it (:mod:`tilenode.extras`), never a traceback.
     """
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # said by the subcommand they were given to, with its usage, not the top level
+        _chosen(parser, args).error(f"unrecognized arguments: {' '.join(extra)}")
     prog = getattr(args, "prog", None) or parser.prog  # a subcommand's own name, if it set one
     try:
         return int(args.func(args) or 0)
@@ -41,6 +43,17 @@ def run_cli(parser: argparse.ArgumentParser, argv: list[str]) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+
+
+def _chosen(parser: argparse.ArgumentParser, args: argparse.Namespace,
+            ) -> argparse.ArgumentParser:
+    """The (sub)parser of the command ``args`` chose: ``sim record`` for ``sim record ...``."""
+    while True:
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        name = getattr(args, subs[0].dest, None) if subs else None
+        if name not in (subs[0].choices if subs else {}):
+            return parser
+        parser = subs[0].choices[name]
 
 
 def angle(text: str) -> float:
