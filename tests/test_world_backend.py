@@ -137,6 +137,8 @@ def test_world_backend_reads_the_world_and_reports_it_lost() -> None:
             await asyncio.sleep(0.01)
         state = backend.read()
         assert state.connected and state.faults == ()
+        for legs in (state.theta, state.speed):  # plain floats, as from every backend
+            assert type(legs) is tuple and len(legs) == 3 and all(type(x) is float for x in legs)
         assert np.allclose(state.theta, theta, atol=0.02)  # where the plate is
         stop.set()
         await task

@@ -143,8 +143,9 @@ class WorldBackend(Backend):
                 log.debug("tile %d: bad legs message: %s", self.tile_id, e)
                 legs = None
             if legs is not None:
+                th, sp = legs.theta, legs.speed  # lists on the wire: the interface's tuples
                 self._decoded = (received, LegState(
-                    legs.theta, legs.speed, True, tuple(legs.faults), {}))
+                    (th[0], th[1], th[2]), (sp[0], sp[1], sp[2]), True, tuple(legs.faults), {}))
         if self._decoded is None:
             return LegState(NAN3, ZERO3, False, ("no world",), dict(self.counters))
         state = self._decoded[1]
