@@ -17,7 +17,7 @@ from tilenode.core.arrayspec import LinkSpec
 from tilenode.core.kinematics import alpha, forward, inverse
 from tilenode.core.patterns import SinePattern, Versioned
 from tilenode.hardware.motor import MotorConfig
-from tilenode.node.control import HOLD, Controller
+from tilenode.node.control import HOLD, Controller, TickResult
 from tilenode.node.neighbours import Neighbour
 from tilenode.wire import codec
 
@@ -49,17 +49,26 @@ def _ramping_up(neighbour: Neighbour) -> tuple[Controller, float]:
     return c, 0.0
 
 
-@pytest.mark.timeout(60)
-def test_crossing_towards_the_limit_slows_within_max_accel_and_stops_at_alpha_equal_l() -> None:
-    nb = neighbour_for_limit_at(66.0)
-    c, t = _ramping_up(nb)
+def _follow(c: Controller, nb: Neighbour, t: float, ticks: int,
+            ) -> tuple[list[np.ndarray], list[float], TickResult, float]:
+    """Tick ``c`` next to the still neighbour ``nb`` east ``ticks`` times after array time
+    ``t`` (s), never over max_accel: (its commanded legs, α of each command, the last
+    result, the last t)."""
     cmds, alphas = [], []
-    for _ in range(200):
+    for _ in range(ticks):
         t += DT
         res = c.tick(t, DT, c.theta_cmd, {"E": nb})
         assert not c.over_accel, (t, res.reason)
         cmds.append(np.array(res.theta))
         alphas.append(alpha(res.cmd, nb.pose, (240.0, 0.0)))
+    return cmds, alphas, res, t
+
+
+@pytest.mark.timeout(60)
+def test_crossing_towards_the_limit_slows_within_max_accel_and_stops_at_alpha_equal_l() -> None:
+    nb = neighbour_for_limit_at(66.0)
+    c, t = _ramping_up(nb)
+    cmds, alphas, res, t = _follow(c, nb, t, 200)
     assert max(alphas) <= L + 1e-9 and max(alphas) > L - 0.2  # it gets there, not past
     assert c.cmd[2] == pytest.approx(66.0, abs=0.2) and res.reason.startswith(
         "alpha near L on E") and res.applied == 0.0
@@ -113,13 +122,7 @@ def test_approaching_the_limit_at_speed_brakes_in_time_within_max_accel() -> Non
     assert ok and theta is not None
     c.tick(0.0, DT, theta, {"E": nb})
     c.arm(0.0, theta)
-    t, cmds, alphas = 0.0, [], []
-    for _ in range(300):
-        t += DT
-        res = c.tick(t, DT, c.theta_cmd, {"E": nb})
-        assert not c.over_accel, (t, res.reason)
-        cmds.append(np.array(res.theta))
-        alphas.append(alpha(res.cmd, nb.pose, (240.0, 0.0)))
+    cmds, alphas, _, _ = _follow(c, nb, 0.0, 300)
     v = np.diff(np.array(cmds), axis=0) / DT
     assert np.abs(v).max() > 1.5  # at speed
     assert L - 0.2 < max(alphas) <= L + 1e-9
