@@ -20,9 +20,14 @@ Lateness is sampled by the states: at a state rate below the tick rate, from the
 that sent one (chosen by their deadline, not by how late they ran). ``--tile-arg`` passes
 flags to every tile process (``--tile-arg=--state-rate=0``); ``--code DIR`` runs another
 checkout's tiles and coordinator (the bench itself and its monitor stay this checkout's,
-``PYTHONPATH=DIR`` does both).
+``PYTHONPATH=DIR`` does both). ``--compare DIR --rounds N`` runs this checkout (or
+``--code``) and DIR in turn, N pairs, alternating which goes first, and prints a line a
+run and the two codes side by side: CPU per process, per µs of the reference tick, and
+the ratio within each pair (the host's speed drifts between runs; within a pair it
+is about the same).
 
 Usage: python bench/bench_runtime.py [--grid 2x5] [--rate 100] [--duration 20]
+       [--compare DIR --rounds N]
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -219,6 +225,7 @@ def measure(grid: str, rate: float, duration: float, agents_per_process: int = 1
         "processes": len(pids), "seconds": elapsed,
         "machine_cpu": (m1[0] - m0[0]) / max(1, m1[1] - m0[1]),
         "cpu_per_process": float(np.mean([100 * (cpu1[p] - cpu0[p]) / elapsed for p in pids])),
+        "cpu_max_process": max(100 * (cpu1[p] - cpu0[p]) / elapsed for p in pids),
         "lateness_p50_ms": 1e3 * float(np.percentile(late, 50)),
         "lateness_p99_ms": 1e3 * float(np.percentile(late, 99)),
         "floor_cpu": floor_cpu,
@@ -292,14 +299,28 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=100.0)
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--agents-per-process", type=int, default=1)
+    ap.add_argument("--compare", default=None, metavar="DIR",
+                    help="also run this checkout's tiles and coordinator, interleaved")
+    ap.add_argument("--rounds", type=int, default=1, help="pairs of runs with --compare")
     add_common(ap)
     args = ap.parse_args()
-    r = measure(args.grid, args.rate, args.duration, args.agents_per_process,
-                tile_args=tuple(args.tile_arg), code=args.code, use_probe=not args.no_probe)
+
+    def run(code: str | None) -> dict:
+        return measure(args.grid, args.rate, args.duration, args.agents_per_process,
+                       tile_args=tuple(args.tile_arg), code=code, use_probe=not args.no_probe)
+
+    if args.compare is None:
+        report(run(args.code), args.code, args.tile_arg)
+    else:
+        compare(run, (args.code, args.compare), args.rounds, args)
+
+
+def report(r: dict, code: str | None, tile_args: list[str]) -> None:
+    """Every figure of one run."""
     print(f"settings: grid {r['grid']} ({r['tiles']} tiles in {r['processes']} processes), "
           f"{r['rate']:g} Hz ticks, {r['state_rate']:.1f} states/s per tile, "
           f"{r['seconds']:.1f} s measured, {os.cpu_count()} cores, load avg {r['load']:.2f}, "
-          f"code {args.code or 'this checkout'}, tile flags {args.tile_arg or '-'}")
+          f"code {code or 'this checkout'}, tile flags {tile_args or '-'}")
     print(f"tick lateness      p50 {r['lateness_p50_ms']:6.2f} ms   p99 "
           f"{r['lateness_p99_ms']:6.2f} ms   ({r['ticks_per_s']:.0f} ticks/s)")
     print(f"  machine floor      p50 {r['floor_p50_ms']:6.2f} ms   p99 {r['floor_p99_ms']:6.2f} ms"
@@ -313,13 +334,13 @@ def main() -> None:
     print(f"pattern change     put → apply_at {r['put_to_apply_ms']:6.1f} ms; every tile switched "
           f"at apply_at: {r['all_switched_at_apply']}; spread of first new ticks "
           f"{r['apply_spread_ms']:.2f} ms")
-    print(f"CPU                {r['cpu_per_process']:5.2f} % of one core per process; machine "
+    print(f"CPU                {r['cpu_per_process']:5.2f} % of one core per process "
+          f"(the busiest {r['cpu_max_process']:.2f} %); machine "
           f"{100 * r['machine_cpu']:.0f} % busy, {100 * r['array_cpu']:.0f} % by the array; "
           f"RSS {r['rss_mb_total']:.0f} MB in all; "
           f"coordinator {r['coordinator_cpu']:.1f} % ({r['router_tick_us']:.0f} µs a tile-tick)")
-    ref = r["reference_tick_us"]
-    if ref == ref and ref > 0:  # the host's speed: the figures follow it (docs/scale.md)
-        print(f"  per reference    {r['cpu_per_process'] / ref:.4f} % of a core a process per "
+    if per_reference(r) == per_reference(r):  # the host's speed: the figures follow it
+        print(f"  per reference    {per_reference(r):.4f} % of a core a process per "
               "µs of the reference tick")
     print(f"tile-tick          {split_line(r)}")
     print(f"  by thread        {threads_line(r)}")
@@ -327,6 +348,47 @@ def main() -> None:
           f"{r['states_received_per_s']:.0f} states/s")
     print(f"exit codes         {r['exit_codes']}")
 
+
+
+def per_reference(r: dict) -> float:
+    """% of a core a process per µs of the reference tick (nan without a reference)."""
+    ref = r["reference_tick_us"]
+    return r["cpu_per_process"] / ref if ref == ref and ref > 0 else float("nan")
+
+
+def compare(run: Callable[[str | None], dict], codes: tuple[str | None, str], rounds: int,
+            args: argparse.Namespace) -> None:
+    """``rounds`` pairs of runs of the two codes, alternating which goes first; a line a
+    run, then each code's range and the ratio within the pairs."""
+    names = [c or "this checkout" for c in codes]
+    print(f"settings: grid {args.grid}, {args.rate:g} Hz ticks, {args.duration:g} s a run, "
+          f"{os.cpu_count()} cores, {rounds} interleaved pair(s) of {names[0]} and "
+          f"{names[1]}, tile flags {args.tile_arg or '-'}, "
+          f"probes {'off' if args.no_probe else 'on'}", flush=True)
+    print(f"{'%/proc':>7} {'max':>6} {'ref µs':>6} {'%/µs ref':>8} {'µs/tick':>7} "
+          f"{'loop µs':>7} {'late p99':>8} {'skew p99':>8} {'at':>3} {'coord %':>7} "
+          f"{'busy %':>6}  code", flush=True)
+    got: list[list[dict]] = [[], []]
+    for k in range(rounds):
+        for i in ((0, 1) if k % 2 == 0 else (1, 0)):
+            r = run(codes[i])
+            got[i].append(r)
+            loop = r["threads_per_tick"].get("loop", (float("nan"), 0.0))[0]
+            print(f"{r['cpu_per_process']:7.2f} {r['cpu_max_process']:6.2f} "
+                  f"{r['reference_tick_us']:6.0f} {per_reference(r):8.4f} "
+                  f"{r['tile_tick_us']:7.0f} {loop:7.0f} {r['lateness_p99_ms']:8.2f} "
+                  f"{r['skew_p99_ms']:8.3f} {'yes' if r['all_switched_at_apply'] else 'NO':>3} "
+                  f"{r['coordinator_cpu']:7.1f} {100 * r['machine_cpu']:6.0f}  {names[i]}",
+                  flush=True)
+    for name, rs in zip(names, got, strict=True):
+        cpu = [r["cpu_per_process"] for r in rs]
+        ref = [per_reference(r) for r in rs]
+        print(f"{name}: {min(cpu):.2f}–{max(cpu):.2f} % of a core a process (median "
+              f"{float(np.median(cpu)):.2f}), {min(ref):.4f}–{max(ref):.4f} % per µs of "
+              "reference")
+    pairs = [a["cpu_per_process"] / b["cpu_per_process"] for a, b in zip(*got, strict=True)]
+    print(f"{names[0]} / {names[1]}, pair by pair: "
+          + ", ".join(f"{x:.2f}" for x in pairs) + f" (median {float(np.median(pairs)):.2f})")
 
 if __name__ == "__main__":
     main()
