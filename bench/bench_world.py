@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from procstat import cpu_seconds
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -32,14 +33,7 @@ from sim.objects.runner import resolve_pattern
 from sim.spawn import SpawnConfig
 from sim.world.live import LiveArray
 
-TICK = os.sysconf("SC_CLK_TCK")
 TILE_ARGS = ("--neighbour-timeout", "0.5", "--clock-timeout", "0.5", "--overrun-limit", "50")
-
-
-def cpu_seconds(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
-        fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / TICK
 
 
 def one(grid: str, world: bool, duration: float, timestep: float) -> dict:
