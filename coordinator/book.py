@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from tilenode.analysis import planner as analysis
@@ -55,9 +55,9 @@ class PatternBook:
         self.rows_hint = rows_hint
         self.active: Versioned | None = None
         self._planned: dict[tuple[str, float], float] = {}
-        self._links: dict[float, list[analysis.Link]] = {}
+        self._links: dict[float, tuple[analysis.Link, ...]] = {}
 
-    def links(self, delta: float) -> list[analysis.Link]:
+    def links(self, delta: float) -> tuple[analysis.Link, ...]:
         """Links to validate: the array's, or a row of ``rows_hint`` tiles along Δ (cached
         per Δ: the array does not change)."""
         if delta in self._links:
@@ -72,7 +72,7 @@ class PatternBook:
             unique.setdefault((ln.k_a, ln.k_b, ln.offset, ln.material), ln)
         if len(self._links) >= 64:
             self._links.clear()
-        self._links[delta] = list(unique.values())
+        self._links[delta] = tuple(unique.values())
         return self._links[delta]
 
     def planned_phi(self, preset: str, delta: float = 0.0) -> float:
@@ -148,7 +148,7 @@ class PatternBook:
             link=ln.name, lmin=float(res.lmin[worst]), material=ln.material, best=best,
         )
 
-    def _best(self, pattern: Pattern, links: list[analysis.Link], field: str) -> float | None:
+    def _best(self, pattern: Pattern, links: Sequence[analysis.Link], field: str) -> float | None:
         try:
             return analysis.plan(pattern, links, field, 0.0, float(getattr(pattern, field)),
                                  self.geometry, self.array.tolerance).value
