@@ -1,4 +1,5 @@
-"""The code base stays ruff-clean (the configuration is in pyproject.toml)."""
+"""The code base stays ruff-clean and its type hints check (the configuration of both is in
+pyproject.toml)."""
 
 import shutil
 import subprocess
@@ -17,4 +18,13 @@ def test_ruff_check_passes() -> None:
         pytest.fail("ruff is part of the test extra; install with pip install -e '.[test]'")
     out = subprocess.run([ruff, "check", "--output-format", "concise", "."], cwd=ROOT,
                          capture_output=True, text=True, timeout=100)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+@pytest.mark.timeout(240)
+def test_mypy_passes() -> None:
+    if shutil.which("mypy") is None and not Path(sys.executable).with_name("mypy").exists():
+        pytest.fail("mypy is part of the test extra; install with pip install -e '.[test]'")
+    out = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=220)
     assert out.returncode == 0, out.stdout + out.stderr

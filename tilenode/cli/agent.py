@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from tilenode.cli.common import (
     CliError,
@@ -125,7 +126,7 @@ def make_config(args: argparse.Namespace, tile_id: int | None = None,
 def _faults(args: argparse.Namespace):  # -> FaultInjection
     from tilenode.runtime.agent import FaultInjection
 
-    stall: dict[str, float] = {}
+    stall: dict[str, Any] = {}
     if args.test_stall:
         try:
             parts = [float(x) for x in args.test_stall.split(":")]

@@ -161,7 +161,7 @@ class TileFirmware:
         host = self.trackers[HOST]
         rx_errors = sum(d.bad_frames for d in self.decoders.values())
         th, sp = m.legs()
-        return State(tuple(th), tuple(sp), int(self.mode), int(bits),
+        return State((th[0], th[1], th[2]), (sp[0], sp[1], sp[2]), int(self.mode), int(bits),
                      self.last_applied[HOST] or 0, rx_errors & 0xFFFF, host.gaps & 0xFFFF,
                      self.uptime_ms())
 

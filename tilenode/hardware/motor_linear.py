@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from tilenode.hardware.motor_config import MotorConfig
 
-Array = NDArray[np.float64]
+Array = NDArray[np.floating[Any]]
 
 #: relative and absolute slack (of a limit) kept free for rounding: the substep loop and
 #: A^n differ by far less, so a proved-free trajectory is free in the loop too
@@ -158,7 +158,8 @@ def linear_pd(cfg: MotorConfig) -> LinearPD | None:
             (np.array([-kv * kp, -kv]), free(cfg.max_accel)),    # acc of substep k
             (np.array([0.0, 1.0]), free(cfg.max_speed))]         # speed (after k - 1)
     r = min(lim / _sup(c, a, w_inv, q) for c, lim in rows)
-    return LinearPD(tuple(a.ravel().tolist()), tuple(w.ravel().tolist()), r * r,
+    a4, w4 = a.ravel().tolist(), w.ravel().tolist()
+    return LinearPD((a4[0], a4[1], a4[2], a4[3]), (w4[0], w4[1], w4[2], w4[3]), r * r,
                     _sup(np.array([1.0, 0.0]), a, w_inv, q), _admissible(rows, a, w, q))
 
 

@@ -15,10 +15,14 @@ never arm a tile (:data:`tilenode.node.node.FROM_NEIGHBOURS`).
 
 from __future__ import annotations
 
+from typing import Final
+
 from tilenode.wire.messages import ArmAnswer
 
 #: what :meth:`ArmRequest.update` found
-ARMED, PENDING, REFUSED = "armed", "pending", "refused"
+ARMED: Final = "armed"
+PENDING: Final = "pending"
+REFUSED: Final = "refused"
 
 
 class ArmRequest:

@@ -41,6 +41,7 @@ from tilenode.node.supervisor import (
     Supervisor,
 )
 from tilenode.node.versions import PatternVersions
+from tilenode.wire.base import Mode
 
 
 def _at_bound() -> float:
@@ -84,7 +85,7 @@ class TickResult:
     the ramp's next pose) commanded this tick: 1.0 following exactly, 0.0 standing still.
     """
 
-    mode: str
+    mode: Mode
     cmd: Pose | None  # commanded pose (δ, φ, r); None → hold
     theta: Legs | None  # leg angles to command (rad); None → backend.hold()
     next_pose: Pose  # pose shared with neighbours for the next tick
@@ -138,7 +139,7 @@ class Controller:
 
     # ----- views --------------------------------------------------------
     @property
-    def mode(self) -> str:
+    def mode(self) -> Mode:
         return self.sup.mode
 
     @property
@@ -262,6 +263,7 @@ class Controller:
         if self.theta_cmd is None:
             self._start_ramp(t, theta_meas)
         theta_c = self.theta_cmd
+        assert theta_c is not None  # set by _start_ramp
         cfg = self.config
         self.step_kind = "follow"
         self.guard.begin(neighbours, t, dt)
@@ -311,7 +313,7 @@ class Controller:
         self.over_accel = v.over_accel
         return v
 
-    def _result(self, mode: str, v: Verdict, version: int, t: float, dt: float, why: str,
+    def _result(self, mode: Mode, v: Verdict, version: int, t: float, dt: float, why: str,
                 tracking_next: bool) -> TickResult:
         return TickResult(mode, v.pose, v.theta, self._plan_next(t, dt, tracking_next), v.alphas,
                           why, version, self.applied)

@@ -157,7 +157,7 @@ class AlphaGuard:
         e, h = g.plate_edge, g.plate_height
         mine = corners(pose, e, h)
         return {d: alpha_facing(mine, corners(nb.pose, e, h, self.links[d].offset),
-                                self._plans[d])  # type: ignore[arg-type]
+                                self._plans[d])
                 for d, nb in neighbours.items() if d in self.links}
 
     # ----- the filter ---------------------------------------------------

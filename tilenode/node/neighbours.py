@@ -57,7 +57,7 @@ class NeighbourTable(Mapping[str, Neighbour]):
         return len(self._shared)
 
     # the Mapping mixins go through __getitem__ one key at a time: read the dict itself
-    def items(self):  # type: ignore[override]
+    def items(self):
         return self._shared.items()
 
     def get(self, d: str, default: Neighbour | None = None) -> Neighbour | None:  # type: ignore[override]

@@ -257,13 +257,13 @@ class TileNode:
             d = self._facing.get(msg.key)
             if d is not None:  # the neighbour links: nearly every message, so first
                 share = decode(LinkShare, msg.payload)
-                if share.fwd is not None:
-                    # a forwarded command travels alone (no poses): it says nothing about
-                    # the neighbour's pose and must not be rejected for lacking one
-                    self._on_forward(d, share.fwd, msg.received, puts)
-                    if share.meas is None:
-                        return
                 meas = share.meas
+                if share.fwd is not None:
+                    self._on_forward(d, share.fwd, msg.received, puts)
+                if meas is None:
+                    # a forwarded command travels alone (no poses; LinkShare needs them
+                    # otherwise): it says nothing about the neighbour's pose
+                    return
                 nxt = share.next
                 if nxt is None:
                     nxt = meas

@@ -114,5 +114,5 @@ def _floats(v: Array | Sequence[float]) -> list[float]:
     """``v`` (leg angles, rad, or speeds, rad/s) as a list of Python floats."""
     if type(v) is np.ndarray and v.dtype is _F64 and v.ndim == 1:
         # the same floats as float() of each item, at a tenth of the cost
-        return v.tolist()  # type: ignore[no-any-return]
+        return v.tolist()
     return list(map(float, v))

@@ -16,15 +16,23 @@ Modes (:data:`MODES`):
 
 from __future__ import annotations
 
-STARTING, INACTIVE, ACTIVE, HOLD, FAULT = "starting", "inactive", "active", "hold", "fault"
-MODES = (STARTING, INACTIVE, ACTIVE, HOLD, FAULT)
+from typing import Final
+
+from tilenode.wire.base import Mode
+
+STARTING: Final = "starting"
+INACTIVE: Final = "inactive"
+ACTIVE: Final = "active"
+HOLD: Final = "hold"
+FAULT: Final = "fault"
+MODES: tuple[Mode, ...] = (STARTING, INACTIVE, ACTIVE, HOLD, FAULT)
 
 
 class Supervisor:
     """Mode, reason and the arming state of one tile."""
 
     def __init__(self) -> None:
-        self.mode = STARTING
+        self.mode: Mode = STARTING
         self.reason = "waiting for clock and pattern"
         self.armed = False
         #: ramping to the rest pose (in hold)

@@ -71,6 +71,8 @@ class PatternVersions:
         if self.current is None:
             return None
         cur, prev, _ = self._in_force(t)
+        if cur is None:
+            return None
         return self._blended(t, cur, prev)
 
     def _in_force(self, t: float) -> tuple[Versioned | None, Versioned | None, int]:

@@ -197,8 +197,8 @@ class Agent:
                 pubs[key].put(payload)
         t = self._transport
         if t is not None:
-            for key, payload in out.queries:
-                t.query(key, self.inbox.push, payload, timeout=1.0)
+            for key, body in out.queries:
+                t.query(key, self.inbox.push, body, timeout=1.0)
 
     async def shutdown(self) -> None:
         """Ramp to the level rest pose (bounded time), then stop."""

@@ -33,6 +33,7 @@ Zenoh's matching status). With nobody listening they never leave the process.
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -60,7 +61,7 @@ class LocalRoutes:
 
     def __init__(self, hosted: Iterable[Index], prefix: str = "dms") -> None:
         k = Keys(prefix)
-        here = {tuple(i) for i in hosted}
+        here = {(int(i[0]), int(i[1])) for i in hosted}
         #: link port keys whose publisher and facing subscriber are both hosted here
         self.ports: frozenset[str] = frozenset(
             k.link(idx, d) for idx in here for d, (di, dj) in DIRECTIONS.items()
@@ -163,7 +164,7 @@ class _Fanout:
             for m in replies:
                 sink(m)
             return
-        self.network.query(key, lambda msg, q=q: self._deliver(q, msg), payload,
+        self.network.query(key, functools.partial(self._deliver, q), payload,
                            timeout=timeout)
 
     def _deliver(self, q: _SharedQuery, msg: Message) -> None:

@@ -79,4 +79,4 @@ class Message(Struct, frozen=True):
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (dicts, lists, str, numbers, None), as a dict payload would be."""
-        return msgspec.to_builtins(self)  # type: ignore[no-any-return]
+        return msgspec.to_builtins(self)

@@ -11,7 +11,7 @@ import functools
 import math
 import re
 import sys
-from typing import Any, TypeVar
+from typing import Any, TypeVar, overload
 
 import msgspec
 import msgspec.inspect as mi
@@ -53,7 +53,14 @@ def _decoder(cls: Any) -> msgspec.msgpack.Decoder[Any]:
     return dec
 
 
-def decode(cls: type[T] | Any, payload: bytes | bytearray | memoryview) -> T:
+Payload = bytes | bytearray | memoryview
+
+
+@overload
+def decode(cls: type[T], payload: Payload) -> T: ...
+@overload
+def decode(cls: Any, payload: Payload) -> Any: ...  # a union of message types
+def decode(cls: Any, payload: Payload) -> Any:
     """Decode ``payload`` (msgpack map, or JSON object text) into message type ``cls``.
 
     Raises :class:`ParamError` naming the field, its value and what is allowed.
@@ -61,7 +68,7 @@ def decode(cls: type[T] | Any, payload: bytes | bytearray | memoryview) -> T:
     if payload and len(payload) <= codec.MAX_PAYLOAD and 0x80 <= payload[0] <= 0x8F:
         # the hot path: a small msgpack map, as every tile sends
         try:
-            return (_MSGPACK.get(cls) or _decoder(cls)).decode(payload)  # type: ignore[no-any-return]
+            return (_MSGPACK.get(cls) or _decoder(cls)).decode(payload)
         except msgspec.ValidationError as e:
             raise _param_error(cls, e, lambda: codec.decode(bytes(payload))) from None
         except msgspec.DecodeError:
@@ -93,18 +100,26 @@ def _decode_general(cls: Any, data: bytes) -> Any:
                          str(e)) from None
 
 
-def convert(cls: type[T] | Any, obj: Any) -> T:
+@overload
+def convert(cls: type[T], obj: Any) -> T: ...
+@overload
+def convert(cls: Any, obj: Any) -> Any: ...  # a union of message types
+def convert(cls: Any, obj: Any) -> Any:
     """Build message type ``cls`` from plain data (a dict from a recording, say), validated.
 
     Raises :class:`ParamError` as :func:`decode` does.
     """
     try:
-        return msgspec.convert(obj, cls)  # type: ignore[no-any-return]
+        return msgspec.convert(obj, cls)
     except msgspec.ValidationError as e:
         raise _param_error(cls, e, lambda: obj) from None
 
 
-def from_recorded(cls: type[T] | Any, value: Any) -> T:
+@overload
+def from_recorded(cls: type[T], value: Any) -> T: ...
+@overload
+def from_recorded(cls: Any, value: Any) -> Any: ...  # a union of message types
+def from_recorded(cls: Any, value: Any) -> Any:
     """Build message type ``cls`` from a message as a recording stores it, validated.
 
     Recordings are JSON, where NaN (a pose while the legs are unknown) was written as
@@ -114,11 +129,15 @@ def from_recorded(cls: type[T] | Any, value: Any) -> T:
     return convert(cls, _denull(_info(cls), value))
 
 
-def read_as(cls: type[T] | Any, value: Any) -> T | None:
+@overload
+def read_as(cls: type[T], value: Any) -> T | None: ...
+@overload
+def read_as(cls: Any, value: Any) -> Any: ...  # a union of message types
+def read_as(cls: Any, value: Any) -> Any:
     """``value`` as message type ``cls``: the message itself, a map (from the wire or a
     recording, see :func:`from_recorded`) converted, or None when it does not fit."""
     if isinstance(value, cls):
-        return value  # type: ignore[no-any-return]
+        return value
     try:
         return from_recorded(cls, value)
     except ParamError:

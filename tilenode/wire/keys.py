@@ -33,9 +33,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from tilenode.wire.base import Direction
+
 #: Direction name → (di, dj) grid step.
 DIRECTIONS: dict[str, tuple[int, int]] = {"E": (1, 0), "W": (-1, 0), "N": (0, 1), "S": (0, -1)}
-OPPOSITE: dict[str, str] = {"E": "W", "W": "E", "N": "S", "S": "N"}
+OPPOSITE: dict[str, Direction] = {"E": "W", "W": "E", "N": "S", "S": "N"}
 
 
 @dataclass(frozen=True)
