@@ -190,7 +190,7 @@ class InvariantChecker:
             for d in ("E", "N"):
                 s = agent.links.get(d)
                 nb = bus.by_index.get(s.neighbour) if s is not None else None
-                if nb is not None and nb in bus.nodes:
+                if s is not None and nb is not None and nb in bus.nodes:
                     pairs.append((tid, nb, s))
         if not pairs:
             return

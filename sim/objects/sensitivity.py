@@ -51,10 +51,12 @@ SETTINGS: tuple[Setting, ...] = (
 
 def apply(setting: Setting, spec: TrialSpec) -> TrialSpec:
     """``spec`` with the setting's world and object values."""
-    world = dataclasses.replace(spec.world, **dict(setting.world))
+    changes: dict[str, Any] = dict(setting.world)
+    world = dataclasses.replace(spec.world, **changes)
     obj = spec.object
     if setting.obj:
-        obj = make_object(get_object(spec.object), **dict(setting.obj))
+        values: dict[str, Any] = dict(setting.obj)
+        obj = make_object(get_object(spec.object), **values)
     return dataclasses.replace(spec, world=world, object=obj)
 
 

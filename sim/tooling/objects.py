@@ -184,7 +184,7 @@ def goal_distance(messages: Sequence[Recorded], prefix: str
     out: dict[str, tuple[list[float], list[float]]] = {}
     for when, kind, name, v in events:
         if kind == 0:
-            goal[name] = tuple(v.goal) if v.goal else None  # type: ignore[assignment]
+            goal[name] = tuple(v.goal) if v.goal else None
             continue
         g = goal.get(name)
         if g is not None:

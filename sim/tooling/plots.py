@@ -90,8 +90,8 @@ def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, in
             if direction not in ("E", "N") and len(d["alpha"]) > 1:
                 continue  # each link once: from its west / south tile
             step = {"E": (1, 0), "N": (0, 1), "W": (-1, 0), "S": (0, -1)}[direction]
-            other = by_index.get((d["index"][0] + step[0], d["index"][1] + step[1])
-                                 if d["index"] else None, "?")
+            other = by_index.get((d["index"][0] + step[0], d["index"][1] + step[1]),
+                                 "?") if d["index"] else "?"
             axes[2].plot(d["time"], a, "-", color=c, lw=1.2, label=f"{tid}–{other} ({direction})")
             mat = d["material"].get(direction)
             if mat is not None and np.isfinite(mat).any():
@@ -101,8 +101,8 @@ def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, in
     axes[1].set_ylabel("r (mm)\n— meas  -- cmd")
     axes[2].set_ylabel("α per link (mm)\n— α  ··· L")
     if distances:
-        for name, (t, d) in sorted(distances.items()):
-            axes[3].plot(t, d, "-", lw=1.4, label=name)
+        for name, (t, dist) in sorted(distances.items()):
+            axes[3].plot(t, dist, "-", lw=1.4, label=name)
         axes[3].axhline(40.0, color="#2e7d32", ls=":", lw=1.0, label="40 mm")
         axes[3].set_ylabel("distance to goal (mm)")
         axes[3].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0),
@@ -116,10 +116,10 @@ def figure(messages: Sequence[Recorded], prefix: str) -> tuple[Any, dict[str, in
     changes = pattern_changes(messages, prefix)
     for ax in axes:
         ax.grid(alpha=0.3)
-        for t, _v in changes:
-            ax.axvline(t, color="#616161", ls="-.", lw=0.8)
-    for t, v in changes:
-        axes[0].annotate(f"pattern v{v}", (t, 1.0), xycoords=("data", "axes fraction"),
+        for at, _v in changes:
+            ax.axvline(at, color="#616161", ls="-.", lw=0.8)
+    for at, v in changes:
+        axes[0].annotate(f"pattern v{v}", (at, 1.0), xycoords=("data", "axes fraction"),
                          xytext=(3, -10), textcoords="offset points", fontsize=7, color="#424242")
     fig.tight_layout()
     return fig, {"tiles": len(ids), "links": links, "objects": len(distances)}

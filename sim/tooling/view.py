@@ -62,8 +62,9 @@ def save_animation(frames: Sequence[tuple[float, States]], out: str | Path, fps:
     if not frames:
         raise ParamError("source", "no tile states", "at least one tile state message")
     fig, ax = new_figure((8.0, 5.0))
-    writer = (animation.PillowWriter(fps=fps) if kind == "gif"
-              else animation.FFMpegWriter(fps=fps))
+    # a fractional rate works (matplotlib's stubs say int)
+    writer = (animation.PillowWriter(fps=fps) if kind == "gif"  # type: ignore[arg-type]
+              else animation.FFMpegWriter(fps=fps))  # type: ignore[arg-type]
     try:
         with writer.saving(fig, str(out), dpi=90):
             for t, states in progress(frames, total=len(frames), desc="view"):

@@ -122,7 +122,7 @@ class Calibration:
             h = np.array([[s, 0.0, ox], [0.0, -s, oy], [0.0, 0.0, 1.0]])
         else:
             raise ParamError("calibration", sorted(d), FORMS)
-        return cls(h, z, cam)  # type: ignore[arg-type]
+        return cls(h, z, cam)
 
     @classmethod
     def load(cls, path: str | Path) -> Calibration:

@@ -86,7 +86,7 @@ def hsv(frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
 
     if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
         raise ParamError("frame", f"{frame.dtype} {frame.shape}", "uint8 BGR (rows, cols, 3)")
-    return cv2.cvtColor(frame, cv2.COLOR_BGR2HSV)
+    return np.asarray(cv2.cvtColor(frame, cv2.COLOR_BGR2HSV), np.uint8)
 
 
 def mask(image_hsv: NDArray[np.uint8], obj: TrackedObject) -> NDArray[np.uint8]:
@@ -98,9 +98,10 @@ def mask(image_hsv: NDArray[np.uint8], obj: TrackedObject) -> NDArray[np.uint8]:
     if obj.low[0] <= obj.high[0]:
         m = cv2.inRange(image_hsv, lo, hi)
     else:  # hue wraps through 0
-        m = cv2.inRange(image_hsv, lo, np.array([179, *obj.high[1:]], np.uint8)) | \
-            cv2.inRange(image_hsv, np.array([0, *obj.low[1:]], np.uint8), hi)
-    return cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        m = cv2.bitwise_or(
+            cv2.inRange(image_hsv, lo, np.array([179, *obj.high[1:]], np.uint8)),
+            cv2.inRange(image_hsv, np.array([0, *obj.low[1:]], np.uint8), hi))
+    return np.asarray(cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)), np.uint8)
 
 
 def find(image_hsv: NDArray[np.uint8], obj: TrackedObject, min_area: float = 20.0,

@@ -134,5 +134,5 @@ def render(model, data, camera: TopCamera, rgb: NDArray[np.float64], noise: floa
     img = col * 255.0
     if noise > 0:
         img = img + (rng or np.random.default_rng()).normal(0.0, noise, img.shape)
-    img = np.clip(np.rint(img), 0, 255).astype(np.uint8).reshape(camera.rows, camera.width, 3)
-    return np.ascontiguousarray(img[..., ::-1])  # BGR
+    out = np.clip(np.rint(img), 0, 255).astype(np.uint8).reshape(camera.rows, camera.width, 3)
+    return np.ascontiguousarray(out[..., ::-1])  # BGR

@@ -122,13 +122,13 @@ def strip_xml(layout: WorldLayout, name: str, a: tuple[int, int], axis: str, n: 
     half_plate = w.plate_edge * MM / 2
     c = CLOSE * MM
     if axis == "x":
-        step, first = (seg, 0, 0), (half_plate, 0, 0)
+        step, first = (seg, 0.0, 0.0), (half_plate, 0.0, 0.0)
         bend, twist = "0 1 0", "1 0 0"
         size = (seg / 2, (lo + hi) / 2, t / 2)
         centre = (seg / 2, (hi - lo) / 2, -t / 2)
         ends = ((seg, -c, 0), (seg, c, 0))
     else:
-        step, first = (0, seg, 0), (0, half_plate, 0)
+        step, first = (0.0, seg, 0.0), (0.0, half_plate, 0.0)
         bend, twist = "-1 0 0", "0 1 0"
         size = ((lo + hi) / 2, seg / 2, t / 2)
         centre = ((hi - lo) / 2, seg / 2, -t / 2)
@@ -137,11 +137,11 @@ def strip_xml(layout: WorldLayout, name: str, a: tuple[int, int], axis: str, n: 
     # must not twist the strip by their weight
     e = w.plate_edge * MM
     if axis == "x":
-        mid = (seg / 2, 0, -t / 2)
+        mid = (seg / 2, 0.0, -t / 2)
         inertia = (mass * (e * e + t * t) / 12, mass * (seg * seg + t * t) / 12,
                    mass * (seg * seg + e * e) / 12)
     else:
-        mid = (0, seg / 2, -t / 2)
+        mid = (0.0, seg / 2, -t / 2)
         inertia = (mass * (seg * seg + t * t) / 12, mass * (e * e + t * t) / 12,
                    mass * (seg * seg + e * e) / 12)
     joint = f'damping="{damping:.9g}" armature="1e-6"'

@@ -152,8 +152,9 @@ class Steering:
         if self.unreachable:
             return self._plan(pose, None, "unreachable", self.unreachable, now, None)
         if self.goal is None:
-            want = ("level",) if self.sent not in (None, ("level",)) else None
-            return self._plan(pose, want, "idle", "no goal", now, None)
+            idle: tuple[Any, ...] | None = ("level",) if self.sent not in (None, ("level",)) \
+                else None
+            return self._plan(pose, idle, "idle", "no goal", now, None)
         gx, gy = self.goal
         ex, ey = gx - x, gy - y
         dist = math.hypot(ex, ey)
@@ -341,7 +342,8 @@ class Steering:
                 ex, ey, across)[1]), TWO_PI)
         else:
             heading = math.atan2(ey, ex)
-            if creeping and abs(math.remainder(heading - self.sent[1], TWO_PI)) < NUDGE_KEEP:
+            if creeping and self.sent is not None and \
+                    abs(math.remainder(heading - self.sent[1], TWO_PI)) < NUDGE_KEEP:
                 heading = self.sent[1]  # nearly the same way: keep the tilt (changes blend)
             else:
                 heading = math.remainder(round(heading / NUDGE_STEP) * NUDGE_STEP, TWO_PI)

@@ -95,5 +95,4 @@ def run_prescribed(layout: WorldLayout, pattern: Pattern, duration: float = 20.0
 
 def pattern_poses(pattern: Pattern, t: np.ndarray, k: np.ndarray) -> np.ndarray:
     """Poses (..., 3) of ``pattern`` at times ``t`` (s) and phase indices ``k`` (arrays)."""
-    vectorised = getattr(pattern, "poses", None)  # the array form, where it has one
-    return (vectorised or pattern.pose)(t, k)
+    return pattern.poses(t, k)

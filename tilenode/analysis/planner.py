@@ -19,22 +19,16 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tilenode.analysis import kinematics as kin
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.core.patterns import PAPER_PHI_CAP, Pattern, SinePattern
+from tilenode.core.patterns import PAPER_PHI_CAP, Pattern, SinePattern, with_fields
 from tilenode.errors import InfeasibleError, ParamError
 
 Array = NDArray[np.float64]
-
-
-def _replace(pattern: Pattern, **changes: Any) -> Any:
-    """``pattern`` with ``changes`` (fields as arrays, for the vectorised sweeps)."""
-    return dataclasses.replace(cast(Any, pattern), **changes)
 
 #: The paper's slack allowance added to the planned tilt (rad), capped at PAPER_PHI_CAP.
 PAPER_SLACK = math.pi / 18
@@ -134,7 +128,7 @@ def _batched(pattern: Pattern) -> tuple[tuple[int, ...], Pattern]:
         )
         for f in dataclasses.fields(pattern)
     }
-    return shape, _replace(pattern, **changes)
+    return shape, with_fields(pattern, **changes)
 
 
 def _alpha_at(
@@ -232,7 +226,7 @@ def _period_of(pattern: Pattern) -> float:
                              "it sets the common period")
         changes[f.name] = float(np.max(np.abs(v))) if f.name in _AMPLITUDE_FIELDS else float(
             v.ravel()[0])
-    return _replace(pattern, **changes).period()
+    return with_fields(pattern, **changes).period()
 
 
 def _lmin_pass(
@@ -352,7 +346,7 @@ def plan(
         raise ParamError("margin", margin, "0 <= margin <= 100 mm")
     tolerance = tolerance - margin
     grid = np.linspace(lower, upper, 33)
-    ok, res = feasible(_replace(pattern, **{field: grid}), links, geometry, tolerance)
+    ok, res = feasible(with_fields(pattern, **{field: grid}), links, geometry, tolerance)
     if not ok[0]:
         worst = int(np.argmax(res.lmin[0] - np.array([ln.material for ln in links])))
         raise InfeasibleError(
@@ -370,11 +364,11 @@ def plan(
         lo, hi = float(grid[bad[0] - 1]), float(grid[bad[0]])
         while hi - lo > resolution:
             mid = 0.5 * (lo + hi)
-            good, _ = feasible(_replace(pattern, **{field: mid}), links, geometry,
+            good, _ = feasible(with_fields(pattern, **{field: mid}), links, geometry,
                                tolerance)
             lo, hi = (mid, hi) if bool(good) else (lo, mid)
         value = lo
-    final = _replace(pattern, **{field: value})
+    final = with_fields(pattern, **{field: value})
     fres = link_lmin(final, links, geometry)
     slack = min(value + PAPER_SLACK, PAPER_PHI_CAP) if field.startswith("phi") else value
     return PlanResult(field, value, float(upper), max(slack, value), fres.worst,

@@ -15,7 +15,6 @@ message, or ``"feasible": false`` with ``--json``); 2 for bad input.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 from typing import Any
 
@@ -26,7 +25,7 @@ from sim.cli.analysis_cmds.sweep import LOOPED, Axis, sweep_lmin
 from sim.cli.pattern_args import add_pattern_args, check_count, pattern_update, resolve_pattern
 from tilenode.analysis import planner as analysis
 from tilenode.core.geometry import TileGeometry
-from tilenode.core.patterns import PAPER_PHI_CAP, Pattern, to_dict
+from tilenode.core.patterns import PAPER_PHI_CAP, Pattern, SinePattern, to_dict, with_fields
 from tilenode.errors import InfeasibleError, ParamError
 
 HELP = "largest feasible value of a pattern parameter (φ_max by default) for D and L"
@@ -60,7 +59,7 @@ def bounds(pattern: Pattern, field: str, lower: float | None,
     hi = upper
     if hi is None:
         hi = PAPER_PHI_CAP if field.startswith("phi") else spec.hi
-        if field == "h_max":
+        if field == "h_max" and isinstance(pattern, SinePattern):
             hi = min(hi, pattern.r0 - 1e-3)
     for name, v in (("lower", lo), ("upper", hi)):
         spec.check(field, v)
@@ -115,7 +114,7 @@ def _summary(res: analysis.PlanResult, links: list[analysis.Link], geometry: Til
                lmin=res.lmin, links=res.links, reachable=bool(np.all(at.reachable)),
                pattern=to_dict(res.pattern))
     if res.field.startswith("phi"):
-        sl = analysis.link_lmin(dataclasses.replace(res.pattern, **{res.field: res.with_slack}),
+        sl = analysis.link_lmin(with_fields(res.pattern, **{res.field: res.with_slack}),
                                 links, geometry)
         out.update(with_slack=res.with_slack, slack_lmin=sl.worst,
                    slack_reachable=bool(np.all(sl.reachable)))

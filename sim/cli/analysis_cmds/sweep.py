@@ -10,7 +10,6 @@ arrays there and are looped over instead.
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -21,7 +20,7 @@ from numpy.typing import NDArray
 from sim.cli.pattern_args import parse_value
 from tilenode.analysis import planner as analysis
 from tilenode.core.geometry import DEFAULT_GEOMETRY, TileGeometry
-from tilenode.core.patterns import Pattern, merge
+from tilenode.core.patterns import Pattern, merge, with_fields
 from tilenode.errors import ParamError
 
 #: Fields that set the common period: looped over, not vectorised.
@@ -112,12 +111,12 @@ def sweep_lmin(
     reach = np.empty(shape, bool)
     samples, change = 0, 0.0
     for combo in itertools.product(*[range(a.values.size) for a in loop]):
-        base = dataclasses.replace(
+        base = with_fields(
             pattern, **{a.field: float(a.values[i]) for a, i in zip(loop, combo, strict=True)})
         lm, ok, n, ch = _vector_block(base, vec, spacing, tiles, geometry, verify, chunk, update)
         samples, change = max(samples, n), max(change, ch)
         # vector axes come out in their given order; place them among the looped indices
-        index: list[object] = []
+        index: list[int | slice] = []
         it = iter(combo)
         for a in axes:
             index.append(next(it) if a.field in LOOPED else slice(None))
@@ -146,7 +145,7 @@ def _vector_block(
     samples, change = 0, 0.0
     for lo in range(0, cells, chunk):
         sl = slice(lo, min(lo + chunk, cells))
-        p = dataclasses.replace(pattern, **{a.field: g[sl] for a, g in zip(fields, flat,
+        p = with_fields(pattern, **{a.field: g[sl] for a, g in zip(fields, flat,
                                                                            strict=True)})
         res = analysis.link_lmin(p, links, geometry, verify=False)
         lm, rc = res.lmin, res.reachable

@@ -38,10 +38,12 @@ from tilenode.core.patterns.versioned import (
     from_dict,
     merge,
     to_dict,
+    with_fields,
 )
 
 __all__ = [
     "KINDS", "MAX_PERIOD", "PAPER_PHI_CAP", "PLANNED", "PRESETS", "STATE_TABLE", "THETA_MAX",
     "TWO_PI", "Pattern", "SinePattern", "Spec", "StatesPattern", "Versioned",
     "check_consistent", "common_period", "from_dict", "merge", "phase_index", "to_dict",
+    "with_fields",
 ]

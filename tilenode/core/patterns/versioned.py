@@ -10,13 +10,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar, cast
 
 from tilenode.core.patterns.sine import SinePattern
 from tilenode.core.patterns.states import StatesPattern
 from tilenode.errors import ParamError
 
 Pattern = SinePattern | StatesPattern
+P = TypeVar("P", bound=Pattern)
 KINDS: dict[str, type[SinePattern] | type[StatesPattern]] = {
     "sine": SinePattern,
     "states": StatesPattern,
@@ -46,6 +47,12 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 #: The paper caps the tilt of A and B at this (rad), slack allowance included.
 PAPER_PHI_CAP = 5 * math.pi / 36
+
+
+def with_fields(pattern: P, **changes: Any) -> P:
+    """``pattern`` with ``changes`` to its fields, unchecked: the analysis sweeps set them to
+    numpy arrays (one pattern, many values); :func:`merge` checks an operator's update."""
+    return cast(P, dataclasses.replace(cast(Any, pattern), **changes))
 
 
 def to_dict(pattern: Pattern) -> dict[str, Any]:
