@@ -65,6 +65,7 @@ async def _goal(args: argparse.Namespace, payload: dict[str, Any]) -> int:
     keys = Keys(opts.prefix)
     rid = secrets.token_hex(4)
     session = await open_session(opts, attempts=1)
+    assert session is not None  # without a stop event it raises instead
     inbox = AsyncInbox(asyncio.get_running_loop())
     transport = ZenohTransport(session)
     try:

@@ -9,10 +9,14 @@ import signal
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tilenode.errors import ParamError
 from tilenode.extras import require
-from tilenode.runtime.zconfig import add_zenoh_args, options_from_args
+from tilenode.runtime.zconfig import ZenohOptions, add_zenoh_args, options_from_args
+
+if TYPE_CHECKING:  # imported where used
+    import zenoh
 
 
 def positive(name: str, value: float | None, upper: float = 1e7, unit: str = "s") -> float | None:
@@ -58,7 +62,7 @@ def _record(args: argparse.Namespace) -> int:
     return asyncio.run(_record_async(args, opts))
 
 
-async def _record_async(args: argparse.Namespace, opts) -> int:
+async def _record_async(args: argparse.Namespace, opts: ZenohOptions) -> int:
     from sim.tooling.recorder import record
     from tilenode.runtime.zsession import connect
 
@@ -108,7 +112,7 @@ def _replay(args: argparse.Namespace) -> int:
     return 0
 
 
-def _live_tokens(session, prefix: str) -> int:
+def _live_tokens(session: zenoh.Session, prefix: str) -> int:
     from tilenode.wire.keys import Keys
 
     return sum(1 for r in session.liveliness().get(Keys(prefix).all_alive, timeout=0.3)

@@ -6,9 +6,14 @@ import argparse
 import json
 import sys
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tilenode.errors import ParamError
+
+if TYPE_CHECKING:  # imported where used
+    import asyncio
+
+    from sim.spawn import SpawnConfig
 
 #: The initial pattern of an array with a world: level tiles (the steering moves them).
 LEVEL = {"preset": "B", "phi_max": 0.0, "h_max": 0.0}
@@ -47,7 +52,7 @@ def _router(args: argparse.Namespace) -> int:
     opts = ZenohOptions(mode="router", connect=tuple(args.connect), listen=tuple(args.listen),
                         config_file=args.zenoh_config)
 
-    async def main(stop):
+    async def main(stop: asyncio.Event) -> int:
         session = await open_session(opts, stop)
         print(f"router listening on {', '.join(args.listen)}", flush=True)
         await stop.wait()
@@ -100,7 +105,7 @@ def _common(p: argparse.ArgumentParser, grid: str = "2x5") -> None:
                    help="with --world: do not start sim steer")
 
 
-def _config(args: argparse.Namespace):
+def _config(args: argparse.Namespace) -> SpawnConfig:
     from sim.spawn import SpawnConfig, default_port
     from tilenode.core import arrayspec
 

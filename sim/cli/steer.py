@@ -3,9 +3,15 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from sim.cli.world import add_layout_args
 from tilenode.cli.common import add_log_level
+
+if TYPE_CHECKING:  # imported where used
+    import asyncio
+
+    from sim.world.steer import SteerConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +55,7 @@ def world_tolerance(spacing: float, material: float) -> float:
     return float(min(50, max(0, math.ceil(need - material + 0.5))))
 
 
-def steer_config(args: argparse.Namespace):  # -> SteerConfig
+def steer_config(args: argparse.Namespace) -> SteerConfig:
     """The steering's array geometry and patterns from the flags."""
     from sim.objects.runner import resolve_pattern
     from sim.world.steer import SteerConfig
@@ -78,7 +84,7 @@ def _run(args: argparse.Namespace) -> int:
     config = steer_config(args)
     motions = {name: ROLL for name in args.roll or ()}
 
-    async def main(stop):
+    async def main(stop: asyncio.Event) -> int:
         from sim.world.steer_service import SteerService
         from tilenode.runtime.zenoh_transport import ZenohTransport
         from tilenode.runtime.zsession import close_session, open_session

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING, Any
 
 from sim.cli.world import add_layout_args
 from tilenode.cli.common import add_log_level
+
+if TYPE_CHECKING:  # imported where used
+    from sim.tracking.tracker import Tracker
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-def tracker_from_args(args: argparse.Namespace):  # -> Tracker
+def tracker_from_args(args: argparse.Namespace) -> Tracker:
     """Validate the flags into a :class:`sim.tracking.tracker.Tracker`."""
     from sim.objects.specs import DEFAULT_WORLD
     from sim.tracking.calibration import Calibration
@@ -52,7 +56,7 @@ def tracker_from_args(args: argparse.Namespace):  # -> Tracker
                    geometry, min_area=args.min_area)
 
 
-def open_capture(source: str, rate: float):  # -> cv2.VideoCapture
+def open_capture(source: str, rate: float) -> Any:  # a cv2.VideoCapture
     """A camera by index or a video file; a ParamError when it cannot be read."""
     import cv2
 

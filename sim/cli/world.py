@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import asyncio
 import json
 import sys
+from typing import TYPE_CHECKING
 
 from tilenode.cli.common import add_log_level
+
+if TYPE_CHECKING:  # imported where used
+    from sim.world.service import World, WorldConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,7 +54,7 @@ def add_world_args(p: argparse.ArgumentParser) -> None:
                    help="length of a material link in mm (default 25)")
 
 
-def world_config(args: argparse.Namespace, prefix: str):  # -> WorldConfig
+def world_config(args: argparse.Namespace, prefix: str) -> WorldConfig:
     """Validate the layout flags into a :class:`sim.world.service.WorldConfig`."""
     from sim.world.layout import make_layout
     from sim.world.service import WorldConfig
@@ -73,9 +78,7 @@ def _run(args: argparse.Namespace) -> int:
     require("mujoco")
     final: list = []
 
-    async def main(stop):
-        import asyncio
-
+    async def main(stop: asyncio.Event) -> int:
         from sim.world.service import World
         from tilenode.runtime.zenoh_transport import ZenohTransport
         from tilenode.runtime.zsession import close_session, open_session
@@ -107,8 +110,7 @@ def _run(args: argparse.Namespace) -> int:
     return code
 
 
-async def _report(world, stop, duration: float | None) -> None:
-    import asyncio
+async def _report(world: World, stop: asyncio.Event, duration: float | None) -> None:
     import time
 
     start = time.monotonic()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -91,7 +92,7 @@ class TopCamera:
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def object_colours(model, names: list[str],
+def object_colours(model: Any, names: list[str],
                    colours: dict[str, tuple[float, float, float]] | None = None,
                    ) -> NDArray[np.float64]:
     """rgb (ngeom, 3) of every geom: its own rgba, with each object's geoms in the
@@ -104,7 +105,7 @@ def object_colours(model, names: list[str],
     return rgb
 
 
-def render(model, data, camera: TopCamera, rgb: NDArray[np.float64], noise: float = 0.0,
+def render(model: Any, data: Any, camera: TopCamera, rgb: NDArray[np.float64], noise: float = 0.0,
            rng: np.random.Generator | None = None) -> NDArray[np.uint8]:
     """The frame (rows, width, 3) BGR uint8 that ``camera`` sees of the state ``data``.
 

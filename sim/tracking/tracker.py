@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.tracking.calibration import Calibration
-from sim.tracking.colour import TrackedObject, find, hsv
+from sim.tracking.colour import Blob, TrackedObject, find, hsv
 from sim.tracking.velocity import Velocity
 from sim.world.tracking import pose_message
 from tilenode.errors import ParamError
@@ -85,7 +85,7 @@ class Tracker:
                                           g.rows, g.cols, g.spacing, g.edge))
         return out
 
-    def _quat(self, blob, z: float | None) -> tuple[float, float, float, float]:
+    def _quat(self, blob: Blob, z: float | None) -> tuple[float, float, float, float]:
         """The yaw about z that lays the body's y axis along the blob's long axis (a
         cylinder's axis), folded to (−90°, 90°]; identity for a round blob."""
         if blob.axis is None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -33,7 +34,7 @@ class StripReading:
     stretch: float
 
 
-def _closure_force(mj, model, data, eq_names: list[str]) -> float:
+def _closure_force(mj: Any, model: Any, data: Any, eq_names: list[str]) -> float:
     """|sum of the closure constraints' forces| (N)."""
     ids = {model.equality(n).id for n in eq_names}
     rows = [i for i in range(data.nefc)

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import asyncio
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tilenode.cli.common import (
     CliError,
@@ -18,6 +19,11 @@ from tilenode.cli.common import (
 )
 from tilenode.hardware.backends.serial_util import add_serial_arguments
 from tilenode.runtime.zconfig import add_zenoh_args, options_from_args
+
+if TYPE_CHECKING:  # imported where used: a tile's start-up loads only what it runs
+    from tilenode.core.arrayspec import ArraySpec
+    from tilenode.hardware.backends.base import Backend
+    from tilenode.runtime.agent import AgentConfig, FaultInjection
 
 #: Hz of state messages unless --state-rate says otherwise
 DEFAULT_STATE_RATE = 20.0
@@ -74,8 +80,8 @@ def add_agent_options(p: argparse.ArgumentParser) -> None:
 
 
 def make_config(args: argparse.Namespace, tile_id: int | None = None,
-                index: tuple[int, int] | None = None, array=None, *,
-                alone: bool = True):  # -> AgentConfig
+                index: tuple[int, int] | None = None, array: ArraySpec | None = None, *,
+                alone: bool = True) -> AgentConfig:
     """AgentConfig from ``add_agent_options`` flags (id/index/array from args unless given).
 
     Without ``--tick-phase`` a tile ``alone`` in its process ticks on the checkerboard
@@ -123,7 +129,7 @@ def make_config(args: argparse.Namespace, tile_id: int | None = None,
     )
 
 
-def _faults(args: argparse.Namespace):  # -> FaultInjection
+def _faults(args: argparse.Namespace) -> FaultInjection:
     from tilenode.runtime.agent import FaultInjection
 
     stall: dict[str, Any] = {}
@@ -144,7 +150,7 @@ def _faults(args: argparse.Namespace):  # -> FaultInjection
                           clock_drift=args.test_clock_drift, **stall)
 
 
-def make_backend(args: argparse.Namespace, config):  # -> Backend
+def make_backend(args: argparse.Namespace, config: AgentConfig) -> Backend:
     import time
 
     from tilenode.analysis import kinematics
@@ -168,7 +174,7 @@ def _run(args: argparse.Namespace) -> int:
     config = make_config(args)
     backend = make_backend(args, config)
 
-    async def main(stop):
+    async def main(stop: asyncio.Event) -> int:
         from tilenode.runtime.agent import Agent
         from tilenode.runtime.hostlinks import allowed
         from tilenode.runtime.loop import run_agents

@@ -5,8 +5,15 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from collections.abc import Awaitable, Callable
+from typing import TYPE_CHECKING
 
 from tilenode.errors import TileError
+
+if TYPE_CHECKING:  # imported where used: a command's start-up loads only what it runs
+    import asyncio
+
+    from tilenode.core.arrayspec import ArraySpec
 
 
 class CliError(TileError):
@@ -87,7 +94,7 @@ def add_array_args(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--array", default=None, metavar="FILE.toml", help="per-link geometry file")
 
 
-def array_from_args(args: argparse.Namespace):  # -> ArraySpec
+def array_from_args(args: argparse.Namespace) -> ArraySpec:
     """Build the frozen ArraySpec from ``add_array_args`` flags."""
     from tilenode.core import arrayspec
 
@@ -126,7 +133,8 @@ def setup_logging(level: str = "INFO") -> None:
     logging.getLogger("zenoh.handlers").setLevel(logging.WARNING)
 
 
-def run_async(main_coro_factory, stop_signals: bool = True) -> int:
+def run_async(main_coro_factory: Callable[[asyncio.Event], Awaitable[int | None]],
+              stop_signals: bool = True) -> int:
     """Run ``main_coro_factory(stop_event)`` with SIGINT/SIGTERM setting the event."""
     import asyncio
     import signal

@@ -8,7 +8,7 @@ without a gap longer than the neighbour timeout for :data:`STEADY` s.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import ItemsView, Iterator, Mapping
 from dataclasses import dataclass
 
 from tilenode.core.kinematics import Pose
@@ -57,7 +57,7 @@ class NeighbourTable(Mapping[str, Neighbour]):
         return len(self._shared)
 
     # the Mapping mixins go through __getitem__ one key at a time: read the dict itself
-    def items(self):
+    def items(self) -> ItemsView[str, Neighbour]:
         return self._shared.items()
 
     def get(self, d: str, default: Neighbour | None = None) -> Neighbour | None:  # type: ignore[override]

@@ -11,8 +11,12 @@ import argparse
 import json
 import os
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from tilenode.errors import ParamError
+
+if TYPE_CHECKING:  # imported where used
+    import zenoh
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -80,7 +84,7 @@ class ZenohOptions:
     lease_ms: int | None = None
     extra: dict[str, object] = field(default_factory=dict)
 
-    def to_config(self):  # -> zenoh.Config
+    def to_config(self) -> zenoh.Config:
         import zenoh
 
         if self.mode is not None and self.mode not in ("client", "peer", "router"):

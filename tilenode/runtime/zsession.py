@@ -13,14 +13,18 @@ import asyncio
 import logging
 import random
 import time
+from typing import TYPE_CHECKING
 
 from tilenode.errors import ParamError
 from tilenode.runtime.zconfig import ZenohOptions
 
+if TYPE_CHECKING:  # imported where used: `import tilenode` works without a session
+    import zenoh
+
 log = logging.getLogger(__name__)
 
 
-def put_command(session, key: str, payload: bytes) -> None:  # session: zenoh.Session
+def put_command(session: zenoh.Session, key: str, payload: bytes) -> None:
     """Put a command or a parameter update: BLOCK, because Zenoh's default for a put (DROP)
     discards it when a queue on its way is full, and a command must not be lost."""
     import zenoh
@@ -28,7 +32,7 @@ def put_command(session, key: str, payload: bytes) -> None:  # session: zenoh.Se
     session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
-def connect(options: ZenohOptions, retry_for: float = 0.0):  # -> zenoh.Session
+def connect(options: ZenohOptions, retry_for: float = 0.0) -> zenoh.Session:
     """Open a session now (blocking), retrying every 0.1 s for up to ``retry_for`` s.
 
     Use it as a context manager so it is always closed. A router or peer that cannot be
@@ -50,8 +54,10 @@ def connect(options: ZenohOptions, retry_for: float = 0.0):  # -> zenoh.Session
 
 
 async def open_session(opts: ZenohOptions, stop: asyncio.Event | None = None,
-                       cap: float = 2.0, attempts: int | None = None):  # -> zenoh.Session
-    """Open a session, retrying (0.05 s doubling to ``cap`` s, ±25 % jitter)."""
+                       cap: float = 2.0, attempts: int | None = None,
+                       ) -> zenoh.Session | None:
+    """Open a session, retrying (0.05 s doubling to ``cap`` s, ±25 % jitter); None when
+    ``stop`` was set first."""
     import zenoh
 
     delay = 0.05
@@ -78,7 +84,7 @@ async def open_session(opts: ZenohOptions, stop: asyncio.Event | None = None,
             pass
 
 
-async def close_session(session) -> None:
+async def close_session(session: zenoh.Session | None) -> None:
     """Close a session (never raises)."""
     if session is None:
         return
