@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -276,8 +277,9 @@ def report(r: dict, code: str | None, tile_args: list[str]) -> None:
           f"{100 * r['machine_cpu']:.0f} % busy, {100 * r['array_cpu']:.0f} % by the array; "
           f"RSS {r['rss_mb_total']:.0f} MB in all; "
           f"coordinator {r['coordinator_cpu']:.1f} % ({r['router_tick_us']:.0f} µs a tile-tick)")
-    if per_reference(r) == per_reference(r):  # the host's speed: the figures follow it
-        print(f"  per reference    {per_reference(r):.4f} % of a core a process per "
+    per_ref = per_reference(r)
+    if not math.isnan(per_ref):  # the host's speed: the figures follow it
+        print(f"  per reference    {per_ref:.4f} % of a core a process per "
               "µs of the reference tick")
     print(f"tile-tick          {split_line(r)}")
     print(f"  by thread        {threads_line(r)}")
@@ -286,11 +288,10 @@ def report(r: dict, code: str | None, tile_args: list[str]) -> None:
     print(f"exit codes         {r['exit_codes']}")
 
 
-
 def per_reference(r: dict) -> float:
     """% of a core a process per µs of the reference tick (nan without a reference)."""
     ref = r["reference_tick_us"]
-    return r["cpu_per_process"] / ref if ref == ref and ref > 0 else float("nan")
+    return r["cpu_per_process"] / ref if ref > 0 else float("nan")  # nan > 0 is False
 
 
 def compare(run: Callable[[str | None], dict], codes: tuple[str | None, str], rounds: int,
@@ -326,6 +327,7 @@ def compare(run: Callable[[str | None], dict], codes: tuple[str | None, str], ro
     pairs = [a["cpu_per_process"] / b["cpu_per_process"] for a, b in zip(*got, strict=True)]
     print(f"{names[0]} / {names[1]}, pair by pair: "
           + ", ".join(f"{x:.2f}" for x in pairs) + f" (median {float(np.median(pairs)):.2f})")
+
 
 if __name__ == "__main__":
     main()

@@ -1,6 +1,7 @@
 """The code base stays ruff-clean and its type hints check (the configuration of both is in
 pyproject.toml)."""
 
+import importlib.util
 import shutil
 import subprocess
 import sys
@@ -23,7 +24,7 @@ def test_ruff_check_passes() -> None:
 
 @pytest.mark.timeout(240)
 def test_mypy_passes() -> None:
-    if shutil.which("mypy") is None and not Path(sys.executable).with_name("mypy").exists():
+    if importlib.util.find_spec("mypy") is None:
         pytest.fail("mypy is part of the test extra; install with pip install -e '.[test]'")
     out = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True,
                          text=True, timeout=220)

@@ -152,8 +152,7 @@ class Steering:
         if self.unreachable:
             return self._plan(pose, None, "unreachable", self.unreachable, now, None)
         if self.goal is None:
-            idle: tuple[Any, ...] | None = ("level",) if self.sent not in (None, ("level",)) \
-                else None
+            idle: Intent | None = ("level",) if self.sent not in (None, ("level",)) else None
             return self._plan(pose, idle, "idle", "no goal", now, None)
         gx, gy = self.goal
         ex, ey = gx - x, gy - y

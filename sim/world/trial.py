@@ -53,7 +53,7 @@ def run_prescribed(layout: WorldLayout, pattern: Pattern, duration: float = 20.0
     k = phase_indices(layout, sim.ids, float(pattern.delta))
 
     def poses(t: float) -> np.ndarray:
-        return pattern_poses(pattern, np.full(n, t), k)
+        return pattern.poses(np.full(n, t), k)
 
     level = np.tile(np.array(REST), (n, 1))
     sim.reset(level)
@@ -91,8 +91,3 @@ def run_prescribed(layout: WorldLayout, pattern: Pattern, duration: float = 20.0
             out.pos.append(o.pos)
             break
     return out
-
-
-def pattern_poses(pattern: Pattern, t: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """Poses (..., 3) of ``pattern`` at times ``t`` (s) and phase indices ``k`` (arrays)."""
-    return pattern.poses(t, k)

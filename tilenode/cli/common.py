@@ -57,10 +57,9 @@ def _chosen(parser: argparse.ArgumentParser, args: argparse.Namespace,
     """The (sub)parser of the command ``args`` chose: ``sim record`` for ``sim record ...``."""
     while True:
         subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-        name = getattr(args, subs[0].dest, None) if subs else None
-        if name not in (subs[0].choices if subs else {}):
+        if not subs or getattr(args, subs[0].dest, None) not in subs[0].choices:
             return parser
-        parser = subs[0].choices[name]
+        parser = subs[0].choices[getattr(args, subs[0].dest)]
 
 
 def angle(text: str) -> float:
